@@ -1,0 +1,2 @@
+//! The `hapbrake` command.
+fn main() {}

@@ -1,0 +1,1 @@
+//! hapbrake-hw (being written)

@@ -1,0 +1,1 @@
+//! hapbrake-sim (being written)
