@@ -1,0 +1,381 @@
+//! The brake controllers: basic, indirect (the paper's contribution) and direct.
+//!
+//! One [`Controller::step`] per control tick runs the paper's pipeline (the 4-step
+//! algorithm at the end of Sec. IV, extended by the energy observers of eq. 11/14):
+//!
+//! 1. measure: handle position `x(k)` from the brake-shaft angles, `v(k) = (x(k) − x(k−1))/T`,
+//!    and update the energy observers with the force of tick k−1;
+//! 2. every `ve_divider` ticks sample the virtual environment (`F_ve`), hold it otherwise;
+//! 3. force approximation of `F_d = −F_ve` under the passive constraint → `τ_vec`,
+//!    `F_c = J⁻ᵀ τ_vec`, `F_vec = −F_c` (step 1 of the paper's algorithm);
+//! 4. the gain α (step 2): basic `α = 1`; indirect eq. 16 while in contact,
+//!    `α = ΔE_nd / (f_vec_n v_n T)` if `f_vec_n v_n T < ΔE_nd`, else 1; direct eq. 10,
+//!    `α = −(F_h·F_d)/(F_c·F_d)` clamped to [0, 1];
+//! 5. `F'_vec = α F_vec`, `τ' = α τ_vec` (step 3), **then** the torque limit (step 4). α
+//!    scales before saturation: against the paper's 5·10⁴ N desired force α is ≈ 0 while
+//!    the saturated torque is still large.
+//!
+//! The observers integrate `F'_vec` — after α, before the torque limit — as eq. 11 does.
+//! Faults (non-finite sensors, a singular configuration, a direct controller without a
+//! hand-force sensor) give a released command and [`TickOutput::fault`]; the caller
+//! decides what to do. The controller owns no clock: the tick period is configuration.
+//!
+//! Panic contract: `new` validates, `step` is total over all sensor values.
+
+use crate::device::{BrakeCommand, Sensors};
+use crate::energy::EnergyObserver;
+use crate::env::{Contact, Environment};
+use crate::fme::{approximate, saturate, FmeInput, Region};
+use crate::kinematics::{Kinematics, Singular};
+use crate::Real;
+use glam::Vec2;
+
+/// Which controller computes α.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum ControllerKind {
+    /// Force approximation only, `α = 1` (the paper's "basic interface", Fig. 6).
+    Basic,
+    /// Energy-based indirect force control, eq. 16 (Fig. 8).
+    Indirect,
+    /// Direct force control with a measured hand force, eq. 10.
+    Direct,
+}
+
+impl ControllerKind {
+    /// `"basic"`, `"indirect"` or `"direct"`.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            ControllerKind::Basic => "basic",
+            ControllerKind::Indirect => "indirect",
+            ControllerKind::Direct => "direct",
+        }
+    }
+}
+
+/// Controller parameters.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ControllerConfig {
+    /// Which controller.
+    pub kind: ControllerKind,
+    /// Control period T, s (0.001 at 1 kHz).
+    pub period_s: Real,
+    /// The virtual environment is sampled every `ve_divider` ticks (10 for 100 Hz at 1 kHz).
+    pub ve_divider: u32,
+    /// ΔE_nd, the desired change of normal energy per tick, J (< 0; paper −0.001).
+    pub delta_e_nd: Real,
+    /// Brake torque limit per shaft, N·m (paper: brake 2 0.565).
+    pub torque_limit: Vec2,
+    /// Stick deadband of each shaft's velocity, rad/s.
+    pub velocity_deadband: Vec2,
+}
+
+impl ControllerConfig {
+    /// The paper's experiment: indirect control at 1 kHz, VE at 100 Hz, ΔE_nd = −0.001 J,
+    /// 0.565 N·m per brake.
+    pub const PAPER: ControllerConfig = ControllerConfig {
+        kind: ControllerKind::Indirect,
+        period_s: 0.001,
+        ve_divider: 10,
+        delta_e_nd: -0.001,
+        torque_limit: Vec2::new(0.565, 0.565),
+        velocity_deadband: Vec2::new(0.02, 0.02),
+    };
+
+    /// Check every field; the error names the field, its value and the allowed range.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let check = |field: &'static str, value: Real, ok: bool, allowed: &'static str| {
+            if ok && value.is_finite() {
+                Ok(())
+            } else {
+                Err(ConfigError {
+                    field,
+                    value,
+                    allowed,
+                })
+            }
+        };
+        check(
+            "period_s",
+            self.period_s,
+            self.period_s > 0.0 && self.period_s <= 1.0,
+            "0 < period_s ≤ 1 s",
+        )?;
+        check(
+            "delta_e_nd",
+            self.delta_e_nd,
+            self.delta_e_nd < 0.0,
+            "delta_e_nd < 0 J",
+        )?;
+        if self.ve_divider == 0 {
+            return Err(ConfigError {
+                field: "ve_divider",
+                value: 0.0,
+                allowed: "ve_divider ≥ 1 tick",
+            });
+        }
+        for (field, v) in [
+            ("torque_limit[0]", self.torque_limit.x),
+            ("torque_limit[1]", self.torque_limit.y),
+        ] {
+            check(field, v, v >= 0.0, "torque_limit ≥ 0 N·m")?;
+        }
+        for (field, v) in [
+            ("velocity_deadband[0]", self.velocity_deadband.x),
+            ("velocity_deadband[1]", self.velocity_deadband.y),
+        ] {
+            check(field, v, v >= 0.0, "velocity_deadband ≥ 0 rad/s")?;
+        }
+        Ok(())
+    }
+}
+
+/// An invalid controller parameter.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ConfigError {
+    /// The parameter's name.
+    pub field: &'static str,
+    /// The rejected value.
+    pub value: Real,
+    /// The allowed range.
+    pub allowed: &'static str,
+}
+
+impl core::fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(
+            f,
+            "controller.{} = {} is invalid: allowed {}",
+            self.field, self.value, self.allowed
+        )
+    }
+}
+
+/// Why a tick released the brakes instead of controlling them.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum StepFault {
+    /// A sensor value was NaN or infinite.
+    NonFiniteSensor,
+    /// The arm is at (or near) a singular configuration.
+    Singular(Singular),
+    /// The direct controller needs `Sensors::hand_force` and got none.
+    MissingHandForce,
+}
+
+/// Everything one tick computed: the command and what is worth logging.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct TickOutput {
+    /// The brake command to write.
+    pub command: BrakeCommand,
+    /// Tick index k (0 for the first tick).
+    pub tick: u64,
+    /// Handle position x(k), m.
+    pub position: Vec2,
+    /// Handle velocity v(k) = (x(k) − x(k−1))/T, m/s.
+    pub velocity: Vec2,
+    /// The held virtual-environment force F_ve, N.
+    pub f_ve: Vec2,
+    /// The held contact state of the virtual environment.
+    pub contact: Contact,
+    /// Whether the environment was sampled this tick.
+    pub ve_updated: bool,
+    /// F_vec = −F_c before α, N.
+    pub f_vec_raw: Vec2,
+    /// F'_vec = α F_vec, N: after α, before the torque limit; what the observers integrate.
+    pub f_vec: Vec2,
+    /// τ_vec, the force-approximation torques before α and the limit, N·m.
+    pub tau_vec: Vec2,
+    /// τ'_vec = α τ_vec before the limit, N·m.
+    pub tau_alpha: Vec2,
+    /// The commanded torques after the limit, N·m (equal to `command.torque`).
+    pub tau_cmd: Vec2,
+    /// The gain α applied this tick.
+    pub alpha: Real,
+    /// E(k), J (eq. 11).
+    pub energy: Real,
+    /// E_n(k), J (eq. 14).
+    pub energy_n: Real,
+    /// The predicted normal-energy change f_vec_n(k) v_n(k) T before α, J (eq. 15 with α = 1).
+    pub delta_e_n: Real,
+    /// The FME region of F_d.
+    pub region: Region,
+    /// The approximation angle γ, rad.
+    pub gamma: Option<Real>,
+    /// Set when the tick released the brakes because of a fault.
+    pub fault: Option<StepFault>,
+}
+
+/// A brake controller for a device with kinematics `K` rendering environment `E`.
+#[derive(Clone, Debug)]
+pub struct Controller<K, E> {
+    kin: K,
+    env: E,
+    cfg: ControllerConfig,
+    tick: u64,
+    prev_x: Option<Vec2>,
+    held: Contact,
+    observer: EnergyObserver,
+}
+
+impl<K: Kinematics, E: Environment> Controller<K, E> {
+    /// A controller with zero initial energies; fails on an invalid configuration.
+    pub fn new(kin: K, env: E, cfg: ControllerConfig) -> Result<Self, ConfigError> {
+        cfg.validate()?;
+        Ok(Controller {
+            kin,
+            env,
+            cfg,
+            tick: 0,
+            prev_x: None,
+            held: Contact::default(),
+            observer: EnergyObserver::new(0.0, 0.0),
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &ControllerConfig {
+        &self.cfg
+    }
+
+    /// The kinematics.
+    pub fn kinematics(&self) -> &K {
+        &self.kin
+    }
+
+    /// The environment.
+    pub fn environment(&self) -> &E {
+        &self.env
+    }
+
+    /// Switch controller kind (e.g. to compare controllers on one run).
+    pub fn set_kind(&mut self, kind: ControllerKind) {
+        self.cfg.kind = kind;
+    }
+
+    /// Forget all history: tick 0, zero energies, no held environment sample.
+    pub fn reset(&mut self) {
+        self.tick = 0;
+        self.prev_x = None;
+        self.held = Contact::default();
+        self.observer = EnergyObserver::new(0.0, 0.0);
+    }
+
+    /// One control tick: sensors in, brake command and log record out.
+    pub fn step(&mut self, s: &Sensors) -> TickOutput {
+        let k = self.tick;
+        self.tick = self.tick.wrapping_add(1);
+        let mut out = TickOutput {
+            tick: k,
+            alpha: 1.0,
+            command: BrakeCommand::RELEASE,
+            ..TickOutput::default()
+        };
+        let finite = s.q.is_finite()
+            && s.qdot.is_finite()
+            && s.hand_torque.is_none_or(|t| t.is_finite())
+            && s.hand_force.is_none_or(|f| f.is_finite());
+        if !finite {
+            return self.release(out, StepFault::NonFiniteSensor);
+        }
+        // 1. measure
+        let x = self.kin.position(s.q);
+        let dx = self.observer.observe(x);
+        let v = match self.prev_x {
+            Some(_) => dx / self.cfg.period_s,
+            None => Vec2::ZERO,
+        };
+        self.prev_x = Some(x);
+        out.position = x;
+        out.velocity = v;
+        out.energy = self.observer.energy();
+        out.energy_n = self.observer.energy_n();
+        // 2. the virtual environment at its own rate, held in between
+        if k.checked_rem(u64::from(self.cfg.ve_divider)) == Some(0) {
+            self.held = self.env.evaluate(x, v);
+            out.ve_updated = true;
+        }
+        out.contact = self.held;
+        out.f_ve = self.held.force;
+        let j = self.kin.jacobian(s.q);
+        let jit = match self.kin.jacobian_inv_t(s.q) {
+            Ok(m) => m,
+            Err(e) => return self.release(out, StepFault::Singular(e)),
+        };
+        // 3. force approximation of F_d = −F_ve
+        let f_d = -self.held.force;
+        let fme = FmeInput {
+            j,
+            jit,
+            qdot: s.qdot,
+            hand_torque: s.hand_torque,
+            deadband: self.cfg.velocity_deadband,
+        };
+        let a = approximate(&fme, f_d);
+        out.region = a.region;
+        out.gamma = a.gamma;
+        out.tau_vec = a.torque;
+        let f_vec = -a.force;
+        out.f_vec_raw = f_vec;
+        // 4. α
+        let n = self.held.normal;
+        let p = f_vec.dot(n) * v.dot(n) * self.cfg.period_s;
+        out.delta_e_n = p;
+        let alpha = match self.cfg.kind {
+            ControllerKind::Basic => 1.0,
+            ControllerKind::Indirect => {
+                indirect_alpha(self.held.in_contact, p, self.cfg.delta_e_nd)
+            }
+            ControllerKind::Direct => match s.hand_force {
+                Some(fh) => direct_alpha(self.held.in_contact, fh, a.force, f_d),
+                None => return self.release(out, StepFault::MissingHandForce),
+            },
+        };
+        out.alpha = alpha;
+        // 5. α before the torque limit
+        out.f_vec = f_vec * alpha;
+        out.tau_alpha = a.torque * alpha;
+        out.tau_cmd = saturate(out.tau_alpha, self.cfg.torque_limit);
+        out.command = BrakeCommand::new(out.tau_cmd);
+        self.observer.apply(out.f_vec, n);
+        out
+    }
+
+    fn release(&mut self, mut out: TickOutput, fault: StepFault) -> TickOutput {
+        self.observer.apply(Vec2::ZERO, Vec2::ZERO);
+        out.fault = Some(fault);
+        out.command = BrakeCommand::RELEASE;
+        out.alpha = 1.0;
+        out.energy = self.observer.energy();
+        out.energy_n = self.observer.energy_n();
+        out
+    }
+}
+
+/// Eq. 16: `α = ΔE_nd / p` if in contact and `p < ΔE_nd`, else 1, where `p = f_vec_n v_n T`
+/// (J) and `ΔE_nd < 0` (J). The result is in (0, 1].
+pub fn indirect_alpha(in_contact: bool, p: Real, delta_e_nd: Real) -> Real {
+    if in_contact && delta_e_nd < 0.0 && p < delta_e_nd {
+        let a = delta_e_nd / p;
+        if a > 0.0 && a <= 1.0 {
+            a
+        } else {
+            1.0
+        }
+    } else {
+        1.0
+    }
+}
+
+/// Eq. 10: `α = −(F_h·F_d)/(F_c·F_d)` clamped to [0, 1] while in contact (1 otherwise or
+/// when `F_c·F_d ≤ 0`). Forces in N.
+pub fn direct_alpha(in_contact: bool, f_h: Vec2, f_c: Vec2, f_d: Vec2) -> Real {
+    let den = f_c.dot(f_d);
+    if !in_contact || !(den > 0.0) {
+        return 1.0;
+    }
+    let a = -f_h.dot(f_d) / den;
+    if a.is_finite() {
+        a.clamp(0.0, 1.0)
+    } else {
+        1.0
+    }
+}

@@ -1,0 +1,284 @@
+//! Kinematics of planar two-joint devices in brake-shaft coordinates (eq. 2, 3, 17, 18).
+//!
+//! Joint coordinates `q` are the brake-shaft angles, where the encoders and the brakes
+//! are, so that the Jacobian maps brake-shaft torques straight to handle forces:
+//! `F = J⁻ᵀ τ` (eq. 2). Near a singular configuration `|det J| → 0` and `J⁻ᵀ` does not
+//! exist; [`Kinematics::jacobian_inv_t`] then returns [`Singular`] instead of producing
+//! infinities or NaN. The test is dimensionless: the sine of the angle between J's two
+//! columns, `|det J| / (‖J₁‖‖J₂‖)`, is compared with [`SINGULARITY_SINE`].
+//!
+//! Panic contract: total over all inputs. Non-finite angles give a non-finite position and
+//! a `Singular` inverse, never a panic.
+
+use crate::Real;
+use glam::{Mat2, Vec2};
+
+/// Below this sine of the angle between the Jacobian's columns a configuration is
+/// treated as singular (≈ 0.57°).
+pub const SINGULARITY_SINE: Real = 0.01;
+
+/// The configuration is singular (or not finite): `J⁻ᵀ` is not available.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Singular {
+    /// `det J` at the configuration, m²/rad².
+    pub det: Real,
+    /// `|det J| / (‖J₁‖‖J₂‖)`, the sine of the angle between J's columns (dimensionless).
+    pub sine: Real,
+}
+
+/// Forward kinematics and Jacobians of a planar two-joint device.
+pub trait Kinematics {
+    /// Handle position `x` (m) for brake-shaft angles `q` (rad).
+    fn position(&self, q: Vec2) -> Vec2;
+
+    /// `J = ∂x/∂q` (m/rad) at `q`; columns are per brake shaft.
+    fn jacobian(&self, q: Vec2) -> Mat2;
+
+    /// `J⁻ᵀ` (rad/m) at `q`, the map from brake-shaft torques (N·m) to handle force (N);
+    /// its columns are the reference forces `R_i+` of eq. 4.
+    fn jacobian_inv_t(&self, q: Vec2) -> Result<Mat2, Singular> {
+        inverse_transpose(self.jacobian(q))
+    }
+}
+
+impl<K: Kinematics + ?Sized> Kinematics for &K {
+    fn position(&self, q: Vec2) -> Vec2 {
+        (**self).position(q)
+    }
+    fn jacobian(&self, q: Vec2) -> Mat2 {
+        (**self).jacobian(q)
+    }
+    fn jacobian_inv_t(&self, q: Vec2) -> Result<Mat2, Singular> {
+        (**self).jacobian_inv_t(q)
+    }
+}
+
+/// `J⁻ᵀ` of a 2×2 Jacobian, or [`Singular`] when its columns are (nearly) parallel.
+pub fn inverse_transpose(j: Mat2) -> Result<Mat2, Singular> {
+    let det = j.determinant();
+    let (a, b) = (j.x_axis.length(), j.y_axis.length());
+    let scale = a * b;
+    // A column that has (nearly) vanished is singular whatever the rounding of the sine.
+    let vanished = !(a.min(b) > 1.0e-4 * a.max(b));
+    let sine = if scale > 0.0 && !vanished {
+        libm::fabsf(det) / scale
+    } else {
+        0.0
+    };
+    // `!(sine >= ..)` also catches NaN.
+    if !(sine >= SINGULARITY_SINE) || !det.is_finite() {
+        return Err(Singular { det, sine });
+    }
+    let inv_t = j.transpose().inverse();
+    if inv_t.is_finite() {
+        Ok(inv_t)
+    } else {
+        Err(Singular { det, sine })
+    }
+}
+
+/// The plain two-link arm of eq. 3, a brake at each joint behind an optional reduction.
+///
+/// Joint angles `θ_i = ratio_i · q_i` (ratio 1 for brakes directly on the joints).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TwoLink {
+    /// Length of link 1, m.
+    pub l1: Real,
+    /// Length of link 2, m.
+    pub l2: Real,
+    /// Reduction from brake shaft to joint, `θ_i = ratio_i · q_i` (dimensionless).
+    pub ratio: Vec2,
+}
+
+impl TwoLink {
+    /// A two-link arm with brakes directly on the joints.
+    pub fn new(l1: Real, l2: Real) -> Self {
+        TwoLink {
+            l1,
+            l2,
+            ratio: Vec2::ONE,
+        }
+    }
+
+    /// Joint angles (θ1, θ2), rad, for brake-shaft angles `q`.
+    pub fn joint_angles(&self, q: Vec2) -> Vec2 {
+        q * self.ratio
+    }
+}
+
+impl Kinematics for TwoLink {
+    fn position(&self, q: Vec2) -> Vec2 {
+        let t = self.joint_angles(q);
+        planar_position(self.l1, self.l2, t.x, t.x + t.y)
+    }
+
+    fn jacobian(&self, q: Vec2) -> Mat2 {
+        let t = self.joint_angles(q);
+        let (s1, c1) = libm::sincosf(t.x);
+        let (s12, c12) = libm::sincosf(t.x + t.y);
+        // ∂x/∂θ (the transpose of the inverse of eq. 3), then the chain rule for the ratios.
+        let j1 = Vec2::new(-self.l1 * s1 - self.l2 * s12, self.l1 * c1 + self.l2 * c12);
+        let j2 = Vec2::new(-self.l2 * s12, self.l2 * c12);
+        Mat2::from_cols(j1 * self.ratio.x, j2 * self.ratio.y)
+    }
+}
+
+/// The two-link coupled tendon drive of the paper's device (Fig. 10, eq. 17, 18).
+///
+/// Both brakes sit at the base. `θ1 = k1 · θB1` and `θ2 = k2 · θB2 − k2 · θ1` (eq. 17), so
+/// the absolute angle of link 2 is `θ1 + θ2 = (1 − k2)θ1 + k2 θB2`. Eq. 18 is J with
+/// respect to (θ1, θB2); the chain rule `∂θ1/∂θB1 = k1` gives it with respect to the brake
+/// shafts (θB1, θB2), which is what this type returns.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CoupledTendon {
+    /// Length of link 1, m.
+    pub l1: Real,
+    /// Length of link 2, m.
+    pub l2: Real,
+    /// Reduction of the link-1 tendon drive, `θ1 = k1 θB1` (dimensionless).
+    pub k1: Real,
+    /// Reduction of the link-2 tendon drive, eq. 17 (dimensionless).
+    pub k2: Real,
+}
+
+impl CoupledTendon {
+    /// The paper's device: l1 = l2 = 0.15 m, k1 = 0.2, k2 = 0.4.
+    pub const PAPER: CoupledTendon = CoupledTendon {
+        l1: 0.15,
+        l2: 0.15,
+        k1: 0.2,
+        k2: 0.4,
+    };
+
+    /// Joint angles (θ1, θ2), rad, from brake-shaft angles (θB1, θB2) (eq. 17).
+    pub fn joint_angles(&self, q: Vec2) -> Vec2 {
+        let t1 = self.k1 * q.x;
+        Vec2::new(t1, self.k2 * q.y - self.k2 * t1)
+    }
+
+    /// Brake-shaft angles (θB1, θB2), rad, from joint angles (θ1, θ2): the inverse of
+    /// eq. 17. Non-finite when k1 or k2 is zero.
+    pub fn brake_angles(&self, theta: Vec2) -> Vec2 {
+        Vec2::new(theta.x / self.k1, theta.y / self.k2 + theta.x)
+    }
+
+    /// Eq. 18 as printed: J with respect to (θ1, θB2), m/rad.
+    pub fn jacobian_eq18(&self, q: Vec2) -> Mat2 {
+        let t = self.joint_angles(q);
+        let (s1, c1) = libm::sincosf(t.x);
+        let (sc, cc) = libm::sincosf((1.0 - self.k2) * t.x + self.k2 * q.y);
+        Mat2::from_cols(
+            Vec2::new(
+                -self.l1 * s1 - self.l2 * (1.0 - self.k2) * sc,
+                self.l1 * c1 + self.l2 * (1.0 - self.k2) * cc,
+            ),
+            Vec2::new(-self.k2 * self.l2 * sc, self.k2 * self.l2 * cc),
+        )
+    }
+}
+
+impl Kinematics for CoupledTendon {
+    fn position(&self, q: Vec2) -> Vec2 {
+        let t = self.joint_angles(q);
+        planar_position(self.l1, self.l2, t.x, t.x + t.y)
+    }
+
+    fn jacobian(&self, q: Vec2) -> Mat2 {
+        let j = self.jacobian_eq18(q);
+        Mat2::from_cols(j.x_axis * self.k1, j.y_axis)
+    }
+}
+
+fn planar_position(l1: Real, l2: Real, a1: Real, a12: Real) -> Vec2 {
+    let (s1, c1) = libm::sincosf(a1);
+    let (s12, c12) = libm::sincosf(a12);
+    Vec2::new(l1 * c1 + l2 * c12, l1 * s1 + l2 * s12)
+}
+
+/// Either of the kinematic models, for callers that choose one at run time.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum AnyKinematics {
+    /// The plain two-link arm (eq. 3).
+    TwoLink(TwoLink),
+    /// The coupled tendon drive (eq. 17, 18).
+    CoupledTendon(CoupledTendon),
+}
+
+impl Kinematics for AnyKinematics {
+    fn position(&self, q: Vec2) -> Vec2 {
+        match self {
+            AnyKinematics::TwoLink(k) => k.position(q),
+            AnyKinematics::CoupledTendon(k) => k.position(q),
+        }
+    }
+    fn jacobian(&self, q: Vec2) -> Mat2 {
+        match self {
+            AnyKinematics::TwoLink(k) => k.jacobian(q),
+            AnyKinematics::CoupledTendon(k) => k.jacobian(q),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn numeric_jacobian<K: Kinematics>(k: &K, q: Vec2) -> Mat2 {
+        let h = 1e-3;
+        let dx =
+            (k.position(q + Vec2::new(h, 0.0)) - k.position(q - Vec2::new(h, 0.0))) / (2.0 * h);
+        let dy =
+            (k.position(q + Vec2::new(0.0, h)) - k.position(q - Vec2::new(0.0, h))) / (2.0 * h);
+        Mat2::from_cols(dx, dy)
+    }
+
+    #[test]
+    fn jacobians_match_finite_differences() {
+        let q = Vec2::new(0.7, -0.4);
+        for k in [
+            AnyKinematics::TwoLink(TwoLink::new(0.15, 0.15)),
+            AnyKinematics::CoupledTendon(CoupledTendon::PAPER),
+        ] {
+            let a = k.jacobian(q);
+            let n = numeric_jacobian(&k, q);
+            assert!(a.abs_diff_eq(n, 1e-4), "{a:?} vs {n:?}");
+        }
+    }
+
+    #[test]
+    fn eq3_inverse_transpose_matches_paper() {
+        // eq. 3: J⁻ᵀ = 1/(l1 l2 s2) [[l2 c12, −l1 c1 − l2 c12], [l2 s12, −l1 s1 − l2 s12]]
+        let (l1, l2) = (0.15, 0.12);
+        let arm = TwoLink::new(l1, l2);
+        let (t1, t2): (Real, Real) = (0.6, 1.1);
+        let (s1, c1) = libm::sincosf(t1);
+        let (s12, c12) = libm::sincosf(t1 + t2);
+        let s2 = libm::sinf(t2);
+        let d = l1 * l2 * s2;
+        let paper = Mat2::from_cols(
+            Vec2::new(l2 * c12, l2 * s12) / d,
+            Vec2::new(-l1 * c1 - l2 * c12, -l1 * s1 - l2 * s12) / d,
+        );
+        let ours = arm.jacobian_inv_t(Vec2::new(t1, t2)).unwrap_or(Mat2::ZERO);
+        assert!(ours.abs_diff_eq(paper, 1e-3), "{ours:?} vs {paper:?}");
+    }
+
+    #[test]
+    fn singular_is_reported_not_nan() {
+        let arm = TwoLink::new(0.15, 0.15);
+        assert!(arm.jacobian_inv_t(Vec2::new(0.3, 0.0)).is_err());
+        assert!(arm
+            .jacobian_inv_t(Vec2::new(0.3, core::f32::consts::PI))
+            .is_err());
+        assert!(arm.jacobian_inv_t(Vec2::new(Real::NAN, 0.5)).is_err());
+        assert!(arm.jacobian_inv_t(Vec2::new(0.3, 0.5)).is_ok());
+    }
+
+    #[test]
+    fn eq17_round_trip() {
+        let k = CoupledTendon::PAPER;
+        let th = Vec2::new(2.08, -1.6);
+        let back = k.joint_angles(k.brake_angles(th));
+        assert!(back.abs_diff_eq(th, 1e-5));
+    }
+}
