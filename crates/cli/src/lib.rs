@@ -1,1 +1,129 @@
-//! Library half of the `hapbrake` binary (being written).
+//! Library half of the `hapbrake` binary: one module per subcommand, the shared
+//! configuration ([`config`]), the real-time loop ([`rt`]) and the exit codes
+//! ([`ExitCode`]).
+//!
+//! Every subcommand module exposes `#[derive(clap::Args)] pub struct XArgs` and
+//! `pub fn run(args: XArgs) -> Result<T, E>` where `T: Into<ExitCode>` (`()` means
+//! [`ExitCode::Success`]) and `E: Into<CliError>` (any `std::error::Error + 'static`, or
+//! a [`CliError`] carrying its own exit code; for a plain message use [`CliError::new`]). The binary turns that result into the
+//! process's exit code with [`finish`], printing one `hapbrake: error: …` line on stderr.
+
+use std::fmt;
+
+pub mod config;
+pub mod rt;
+pub mod run;
+
+/// The process exit codes of `hapbrake`; distinct per cause, listed in `hapbrake --help`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[repr(u8)]
+pub enum ExitCode {
+    /// 0: the command completed.
+    Success = 0,
+    /// 1: any other error (I/O on a log or output file, an internal error).
+    Failure = 1,
+    /// 2: bad command line or configuration (clap's usage errors use 2 as well).
+    Usage = 2,
+    /// 3: the device failed (configure, activate, read or write); brakes were released.
+    Device = 3,
+    /// 4: a safety fault released the brakes: a NaN or jumping sensor, leaving the
+    /// workspace, a singular configuration, too many consecutive missed deadlines.
+    Fault = 4,
+    /// 5: interrupted by SIGINT (Ctrl-C) or SIGTERM; brakes were released.
+    Interrupted = 5,
+}
+
+impl ExitCode {
+    /// The numeric code.
+    pub fn code(self) -> u8 {
+        self as u8
+    }
+}
+
+impl From<()> for ExitCode {
+    fn from(_: ()) -> Self {
+        ExitCode::Success
+    }
+}
+
+impl From<ExitCode> for std::process::ExitCode {
+    fn from(c: ExitCode) -> Self {
+        std::process::ExitCode::from(c.code())
+    }
+}
+
+/// The exit-code table shown after `hapbrake --help`.
+pub const EXIT_CODES_HELP: &str = "\
+Exit codes:
+  0  completed
+  1  other error (I/O, internal)
+  2  usage or configuration error
+  3  device error (brakes released)
+  4  safety fault released the brakes (sensor NaN/jump, left workspace, singular
+     configuration, consecutive missed deadlines)
+  5  interrupted by SIGINT/SIGTERM (brakes released)";
+
+/// An error with the exit code it should end the process with.
+///
+/// Deliberately not a `std::error::Error`, so that every `std::error::Error` converts into
+/// it (with [`ExitCode::Failure`], or [`ExitCode::Usage`] for a
+/// [`config::ConfigError`]).
+#[derive(Debug)]
+pub struct CliError {
+    /// The exit code.
+    pub code: ExitCode,
+    /// The one-line message printed after `hapbrake: error: `.
+    pub message: String,
+}
+
+impl CliError {
+    /// An error with an explicit exit code.
+    pub fn new(code: ExitCode, message: impl fmt::Display) -> Self {
+        CliError {
+            code,
+            message: message.to_string(),
+        }
+    }
+}
+
+impl fmt::Display for CliError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.message)
+    }
+}
+
+impl<E: std::error::Error + 'static> From<E> for CliError {
+    fn from(e: E) -> Self {
+        let any: &dyn std::any::Any = &e;
+        let code = if any.is::<config::ConfigError>() {
+            ExitCode::Usage
+        } else {
+            ExitCode::Failure
+        };
+        // Include the source chain so that the one line says everything.
+        let mut message = e.to_string();
+        let mut src = e.source();
+        while let Some(s) = src {
+            let s_msg = s.to_string();
+            if !message.contains(&s_msg) {
+                message.push_str(": ");
+                message.push_str(&s_msg);
+            }
+            src = s.source();
+        }
+        CliError { code, message }
+    }
+}
+
+/// Turn a subcommand's result into the process exit code, printing one
+/// `hapbrake: error: …` line on stderr for an error.
+pub fn finish<T: Into<ExitCode>, E: Into<CliError>>(r: Result<T, E>) -> std::process::ExitCode {
+    match r {
+        Ok(t) => t.into().into(),
+        Err(e) => {
+            let e: CliError = e.into();
+            eprintln!("hapbrake: error: {}", e.message);
+            e.code.into()
+        }
+    }
+}

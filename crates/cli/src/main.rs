@@ -1,2 +1,28 @@
-//! The `hapbrake` command.
-fn main() {}
+//! The `hapbrake` command: one subcommand per module of the `hapbrake_cli` library.
+//!
+//! Adding a command: one `Command` variant (with the module's `XArgs`) and one match arm
+//! calling `finish(module::run(args))`.
+
+use clap::{Parser, Subcommand};
+use hapbrake_cli::{finish, run, EXIT_CODES_HELP};
+
+/// Control, simulate and analyse haptic devices that use electric brakes.
+#[derive(Parser)]
+#[command(name = "hapbrake", version, about, after_help = EXIT_CODES_HELP)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run the real-time control loop (1 kHz) on a device or the simulated arm.
+    Run(run::RunArgs),
+}
+
+fn main() -> std::process::ExitCode {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Run(args) => finish(run::run(args)),
+    }
+}
