@@ -72,7 +72,7 @@ pub fn passive_constraint(tau_d: Real, qdot: Real, tau_h: Option<Real>, deadband
         Mode::SlipPositive | Mode::SlipNegative => sgn(qdot),
         Mode::Stick => sgn(tau_h.unwrap_or(0.0)),
     };
-    if !tau_d.is_finite() {
+    if !tau_d.is_finite() || tau_d == 0.0 || qdot.is_nan() {
         return 0.0;
     }
     if s != sgn(tau_d) {

@@ -39,6 +39,12 @@ impl CompensatedSum {
     /// Add `x`.
     pub fn add(&mut self, x: Real) {
         let t = self.sum + x;
+        if !t.is_finite() {
+            // overflow: keep the infinite (or NaN) sum without a meaningless compensation
+            self.sum = t;
+            self.comp = 0.0;
+            return;
+        }
         if libm::fabsf(self.sum) >= libm::fabsf(x) {
             self.comp += (self.sum - t) + x;
         } else {

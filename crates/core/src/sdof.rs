@@ -67,11 +67,22 @@ impl Sdof {
         let v = if v.is_finite() { v } else { 0.0 };
         let dx = v * self.period_s;
         // energies of the forces that acted during the interval just ended
-        self.e_ve.add(self.f_ve * dx);
-        self.e_box.add(libm::fabsf(self.f_vec) * libm::fabsf(dx));
-        self.e_box_paper.add(self.f_vec * dx);
+        // (an overflowing increment is skipped rather than turning the sums into NaN)
+        for (sum, inc) in [
+            (&mut self.e_ve, self.f_ve * dx),
+            (&mut self.e_box, libm::fabsf(self.f_vec) * libm::fabsf(dx)),
+            (&mut self.e_box_paper, self.f_vec * dx),
+        ] {
+            if inc.is_finite() {
+                sum.add(inc);
+            }
+        }
         let compression = self.f_ve * v >= 0.0;
-        self.x += dx;
+        self.x = if (self.x + dx).is_finite() {
+            self.x + dx
+        } else {
+            self.x
+        };
         // the spring k_s T z/(z−1): f_ve(k) = f_ve(k−1) + k_s T v(k) = k_s x(k), only
         // while the handle is in the spring (x ≥ 0)
         self.f_ve = if self.x > 0.0 {

@@ -1,0 +1,380 @@
+//! Property tests of the invariants the paper states or implies.
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::indexing_slicing,
+    clippy::arithmetic_side_effects,
+    clippy::panic,
+    missing_docs
+)]
+
+use glam::{Mat2, Vec2};
+use hapbrake_core::constraint::{passive_constraint, Mode};
+use hapbrake_core::controller::{indirect_alpha, Controller, ControllerConfig, ControllerKind};
+use hapbrake_core::fme::{approximate, saturate, FmeInput, Region};
+use hapbrake_core::sdof::Sdof;
+use hapbrake_core::{AnyKinematics, CoupledTendon, Kinematics, PlaneWall, Sensors, TwoLink};
+use proptest::prelude::*;
+
+fn opposite(a: f32, b: f32) -> bool {
+    (a > 0.0 && b < 0.0) || (a < 0.0 && b > 0.0)
+}
+
+fn any_f32() -> impl Strategy<Value = f32> {
+    prop_oneof![
+        4 => -1.0e6f32..1.0e6,
+        1 => Just(f32::NAN),
+        1 => Just(f32::INFINITY),
+        1 => Just(f32::NEG_INFINITY),
+        1 => Just(0.0f32),
+        1 => any::<f32>(),
+    ]
+}
+
+fn kin() -> impl Strategy<Value = AnyKinematics> {
+    prop_oneof![
+        (0.05f32..0.5, 0.05f32..0.5).prop_map(|(a, b)| AnyKinematics::TwoLink(TwoLink::new(a, b))),
+        (0.05f32..0.5, 0.05f32..0.5, 0.05f32..1.0, 0.05f32..0.95).prop_map(|(l1, l2, k1, k2)| {
+            AnyKinematics::CoupledTendon(CoupledTendon { l1, l2, k1, k2 })
+        }),
+    ]
+}
+
+fn fme_input(k: &AnyKinematics, q: Vec2, qdot: Vec2, h: Option<Vec2>) -> Option<FmeInput> {
+    let jit = k.jacobian_inv_t(q).ok()?;
+    Some(FmeInput {
+        j: k.jacobian(q),
+        jit,
+        qdot,
+        hand_torque: h,
+        deadband: Vec2::splat(0.01),
+    })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(2000))]
+
+    /// Eq. 1a: a slipping brake's torque never has the sign of its velocity.
+    #[test]
+    fn slipping_brake_opposes_motion(tau_d in any_f32(), qdot in any_f32(), h in proptest::option::of(any_f32()), db in 0.0f32..1.0) {
+        let t = passive_constraint(tau_d, qdot, h, db);
+        prop_assert!(t.is_finite());
+        if Mode::of(qdot, db) != Mode::Stick {
+            prop_assert!(t == 0.0 || opposite(t, qdot), "τ={t} q̇={qdot}");
+        }
+        // τ_c is either τ_d or 0
+        prop_assert!(t == 0.0 || t == tau_d);
+    }
+
+    /// Eq. 1b: a sticking brake never has the sign of the hand torque.
+    #[test]
+    fn sticking_brake_opposes_hand(tau_d in any_f32(), qdot in -0.01f32..0.01, h in any_f32()) {
+        let t = passive_constraint(tau_d, qdot, Some(h), 0.01);
+        prop_assert!(t == 0.0 || opposite(t, h));
+    }
+
+    /// J⁻ᵀ is the inverse of Jᵀ away from singularities (so J·J⁻¹ = I).
+    #[test]
+    fn jacobian_inverse(k in kin(), q1 in -10.0f32..10.0, q2 in -10.0f32..10.0) {
+        let q = Vec2::new(q1, q2);
+        if let Ok(jit) = k.jacobian_inv_t(q) {
+            let j = k.jacobian(q);
+            let i = j * jit.transpose();
+            // relative to the condition of J: the singularity test bounds it
+            let cond = j.x_axis.length().max(j.y_axis.length()) * jit.x_axis.length().max(jit.y_axis.length());
+            let tol = 1.0e-5 * cond.max(1.0);
+            prop_assert!(i.abs_diff_eq(Mat2::IDENTITY, tol), "J·J⁻¹ = {i:?} (cond {cond})");
+        }
+    }
+
+    /// The region labels agree with their definitions, and the approximate region's
+    /// control force has F_d as its component along F_d (Fig. 2, F_cn = F_d).
+    #[test]
+    fn regions_match_definitions(
+        k in kin(), q1 in -6.0f32..6.0, q2 in -6.0f32..6.0,
+        qd1 in -5.0f32..5.0, qd2 in -5.0f32..5.0,
+        h in proptest::option::of((-1.0f32..1.0, -1.0f32..1.0)),
+        fx in -1.0e5f32..1.0e5, fy in -1.0e5f32..1.0e5,
+    ) {
+        let q = Vec2::new(q1, q2);
+        let Some(inp) = fme_input(&k, q, Vec2::new(qd1, qd2), h.map(|(a, b)| Vec2::new(a, b))) else { return Ok(()) };
+        let f_d = Vec2::new(fx, fy);
+        let a = approximate(&inp, f_d);
+        let v = inp.slip_velocity();
+        let tau_d = inp.j.transpose() * f_d;
+        let avail = inp.available();
+        let ok = |t: f32, s: f32| t == 0.0 || t * s > 0.0;
+        match a.region {
+            Region::Active => {
+                prop_assert!(f_d.dot(v) > 0.0);
+                prop_assert_eq!(a.torque, Vec2::ZERO);
+            }
+            Region::Full => {
+                prop_assert!(f_d.dot(v) <= 0.0);
+                prop_assert!(ok(tau_d.x, avail[0]) && ok(tau_d.y, avail[1]));
+                prop_assert_eq!(a.torque, tau_d);
+                let scale = f_d.length().max(1.0);
+                prop_assert!((a.force - f_d).length() <= 1.0e-3 * scale * (1.0 + inp.jit.x_axis.length() * inp.j.x_axis.length() + inp.jit.y_axis.length() * inp.j.y_axis.length()));
+            }
+            Region::Approximate => {
+                prop_assert!(f_d.dot(v) <= 0.0);
+                prop_assert!(!(ok(tau_d.x, avail[0]) && ok(tau_d.y, avail[1])));
+                // exactly one brake, with its available sign
+                let b = a.brake.unwrap() as usize;
+                let t = [a.torque.x, a.torque.y];
+                prop_assert!(t[1 - b] == 0.0);
+                prop_assert!(t[b] * avail[b] > 0.0);
+                // F_cn = F_d
+                let along = a.force.dot(f_d) / f_d.length();
+                prop_assert!((along - f_d.length()).abs() <= 1.0e-3 * f_d.length(), "{along} vs {}", f_d.length());
+                let g = a.gamma.unwrap();
+                prop_assert!((0.0..core::f32::consts::FRAC_PI_2).contains(&g));
+            }
+            Region::None => prop_assert_eq!(a.torque, Vec2::ZERO),
+        }
+    }
+
+    /// Controller invariants over random sensor sequences: |τ| ≤ τ_max, α ∈ (0, 1] for the
+    /// indirect controller, a slipping brake's commanded torque never has the sign of its
+    /// velocity, and never a non-finite output.
+    #[test]
+    fn controller_invariants(
+        kind in prop_oneof![Just(ControllerKind::Basic), Just(ControllerKind::Indirect), Just(ControllerKind::Direct)],
+        lim in (0.0f32..2.0, 0.0f32..2.0),
+        de in -1.0f32..-1.0e-9,
+        div in 1u32..50,
+        seq in proptest::collection::vec((any_f32(), any_f32(), -3.0f32..3.0, -3.0f32..3.0, -5.0f32..5.0, -5.0f32..5.0), 1..200),
+    ) {
+        let cfg = ControllerConfig { kind, torque_limit: Vec2::new(lim.0, lim.1), delta_e_nd: de, ve_divider: div, ..ControllerConfig::PAPER };
+        let mut c = Controller::new(CoupledTendon::PAPER, PlaneWall::paper(), cfg).unwrap();
+        let base = CoupledTendon::PAPER.brake_angles(Vec2::new(2.08, -1.6));
+        for (i, (n1, n2, d1, d2, fh1, fh2)) in seq.into_iter().enumerate() {
+            // mostly plausible angles near the wall, sometimes garbage
+            let q = if i % 7 == 3 { Vec2::new(n1, n2) } else { base + Vec2::new(d1, d2) * 0.05 };
+            let s = Sensors { q, qdot: Vec2::new(d1, d2), hand_torque: Some(Vec2::new(fh1, fh2) * 0.01), hand_force: Some(Vec2::new(fh1, fh2)), ..Default::default() };
+            let o = c.step(&s);
+            let t = o.command.torque;
+            prop_assert!(t.is_finite());
+            prop_assert!(t.x.abs() <= lim.0 && t.y.abs() <= lim.1, "τ={t:?} lim={lim:?}");
+            prop_assert!(o.alpha > 0.0 || kind == ControllerKind::Direct);
+            prop_assert!((0.0..=1.0).contains(&o.alpha));
+            prop_assert!(o.energy.is_finite() && o.energy_n.is_finite());
+            if o.fault.is_none() {
+                for (ti, qi) in [(t.x, s.qdot.x), (t.y, s.qdot.y)] {
+                    if qi.abs() > cfg.velocity_deadband.x { prop_assert!(ti * qi <= 0.0); }
+                }
+            } else {
+                prop_assert!(o.command.is_release());
+            }
+        }
+    }
+
+    /// Eq. 16: α ∈ (0, 1] for every input.
+    #[test]
+    fn alpha_in_unit_interval(c in any::<bool>(), p in any_f32(), de in any_f32()) {
+        let a = indirect_alpha(c, p, de);
+        prop_assert!(a > 0.0 && a <= 1.0);
+    }
+
+    /// Energy bookkeeping: E and E_n are the sums of F'_vec(k−1)·Δx over the run, with the
+    /// components along n(k−1) for E_n — recomputed here independently in f64 from the
+    /// logged F'_vec and positions.
+    #[test]
+    fn energy_bookkeeping(
+        kind in prop_oneof![Just(ControllerKind::Basic), Just(ControllerKind::Indirect)],
+        path in proptest::collection::vec((-0.002f32..0.002, -0.0005f32..0.0008), 10..300),
+    ) {
+        let cfg = ControllerConfig { kind, ve_divider: 1, ..ControllerConfig::PAPER };
+        let kin = CoupledTendon::PAPER;
+        let wall = PlaneWall::new(Vec2::new(0.0, 0.2), Vec2::Y, 1.0e4, 0.0);
+        let mut c = Controller::new(kin, wall, cfg).unwrap();
+        let mut th = Vec2::new(2.08, -1.6);
+        let (mut e, mut en) = (0.0f64, 0.0f64);
+        let mut prev: Option<(Vec2, Vec2, Vec2)> = None; // (x, F'_vec, n)
+        for (d1, d2) in path {
+            th += Vec2::new(d1, d2);
+            let q = kin.brake_angles(th);
+            let o = c.step(&Sensors { q, qdot: Vec2::new(d1, d2) * 1000.0, ..Default::default() });
+            if let Some((x0, f, n)) = prev {
+                let dx = o.position - x0;
+                e += f64::from(f.x) * f64::from(dx.x) + f64::from(f.y) * f64::from(dx.y);
+                en += f64::from(f.dot(n)) * f64::from(dx.dot(n));
+            }
+            let tol = 1.0e-4 * (e.abs() + en.abs()) + 1.0e-6;
+            prop_assert!((f64::from(o.energy) - e).abs() <= tol, "E {} vs {e}", o.energy);
+            prop_assert!((f64::from(o.energy_n) - en).abs() <= tol, "E_n {} vs {en}", o.energy_n);
+            prev = Some((o.position, o.f_vec, o.contact.normal));
+        }
+    }
+
+    /// Fig. 4–5: the SDOF brake interface keeps its energy ≥ 0 for any velocity sequence.
+    #[test]
+    fn sdof_box_energy_nonnegative(vs in proptest::collection::vec(prop_oneof![3 => -1.0f32..1.0, 1 => any_f32()], 1..500), ks in 1.0e3f32..1.0e8) {
+        let mut s = Sdof::new(ks, 0.01);
+        for v in vs {
+            let t = s.step(v);
+            prop_assert!(t.energy_box >= 0.0, "E_box = {}", t.energy_box);
+        }
+    }
+
+    /// …while the VE's energy goes negative over any compress–restore cycle.
+    #[test]
+    fn sdof_ve_energy_goes_negative(n_in in 2usize..100, v in 0.001f32..0.1) {
+        let mut s = Sdof::new(1.0e7, 0.01);
+        let mut last = 0.0;
+        for _ in 0..n_in { s.step(v); }
+        for _ in 0..n_in + 2 { last = s.step(-v).energy_ve; }
+        prop_assert!(last < 0.0, "E_ve = {last}");
+    }
+
+    /// α before the torque limit vs after it: identical torque exactly when the limit is not
+    /// reached (or α = 1); otherwise α-then-limit gives at least as much torque. (The
+    /// issue's "always the same" is false; see `alpha_order_matters_when_saturated`.)
+    #[test]
+    fn alpha_and_saturation_order(t1 in -10.0f32..10.0, t2 in -10.0f32..10.0, a in 1.0e-6f32..=1.0, l1 in 0.01f32..2.0, l2 in 0.01f32..2.0) {
+        let tau = Vec2::new(t1, t2);
+        let lim = Vec2::new(l1, l2);
+        let first = saturate(tau * a, lim);
+        let then = saturate(tau, lim) * a;
+        if t1.abs() <= l1 && t2.abs() <= l2 {
+            prop_assert!((first - then).length() <= 1.0e-6 * tau.length());
+        }
+        prop_assert!(first.length() + 1.0e-6 >= then.length());
+    }
+}
+
+#[test]
+fn alpha_order_matters_when_saturated() {
+    // The paper's case: F_d = 5·10⁴ N needs far more than 0.565 N·m; α ≈ 10⁻³.
+    let tau = Vec2::new(0.0, -40.0);
+    let lim = Vec2::splat(0.565);
+    let a = 1.0e-2;
+    let first = saturate(tau * a, lim); // −0.4 N·m: the brake still acts
+    let then = saturate(tau, lim) * a; // −0.00565 N·m: practically released
+    assert!((first.y + 0.4).abs() < 1e-6);
+    assert!((then.y + 0.00565).abs() < 1e-6);
+}
+
+/// The paper's discrete formula for the SDOF box, Σ f_vec(k−1) v(k) T, can dip below zero
+/// for a tick when the motion reverses within a hold interval; the physical brake energy
+/// cannot.
+#[test]
+fn sdof_paper_formula_counterexample() {
+    let mut s = Sdof::new(1.0e7, 0.01);
+    s.step(0.1); // one step in: f_vec(1) = k x(1)
+    let t = s.step(-0.1); // immediate reversal
+    assert!(s.energy_box_paper() < 0.0);
+    assert!(t.energy_box >= 0.0);
+}
+
+/// f32 is precise enough at the paper's 10⁷ N/m: a 10 s contact at 1 kHz along the wall,
+/// penetrating up to 0.5 mm, run through the f32 controller and through an f64 reference
+/// of the same kinematics, wall and energy sum.
+#[test]
+fn f32_is_precise_enough_at_paper_stiffness() {
+    let kin = CoupledTendon::PAPER;
+    let cfg = ControllerConfig {
+        kind: ControllerKind::Basic,
+        ve_divider: 1,
+        ..ControllerConfig::PAPER
+    };
+    let mut c = Controller::new(kin, PlaneWall::paper(), cfg).unwrap();
+    let (l1, l2, k1, k2) = (0.15f64, 0.15f64, 0.2f64, 0.4f64);
+    let fk64 = |qb1: f64, qb2: f64| {
+        let t1 = k1 * qb1;
+        let a12 = (1.0 - k2) * t1 + k2 * qb2;
+        (
+            l1 * t1.cos() + l2 * a12.cos(),
+            l1 * t1.sin() + l2 * a12.sin(),
+        )
+    };
+    let ik64 = |x: f64, y: f64| {
+        let c2 = (x * x + y * y - l1 * l1 - l2 * l2) / (2.0 * l1 * l2);
+        let t2 = -c2.acos();
+        let t1 = y.atan2(x) - (l2 * t2.sin()).atan2(l1 + l2 * t2.cos());
+        (t1 / k1, t2 / k2 + t1)
+    };
+    let mut max_force_err = 0.0f64;
+    let mut max_force = 0.0f64;
+    let mut e64 = 0.0f64;
+    let mut prev: Option<((f64, f64), Vec2)> = None;
+    let mut last = None;
+    for k in 0..10_000 {
+        let t = k as f64 * 0.001;
+        let x = 0.06 + 0.012 * t;
+        let y = 0.2 + 0.00025 * (1.0 + (2.0 * t).sin()); // 0 … 0.5 mm inside
+        let (qb1, qb2) = ik64(x, y);
+        let o = c.step(&Sensors {
+            q: Vec2::new(qb1 as f32, qb2 as f32),
+            qdot: Vec2::new(-0.3, 0.1),
+            ..Default::default()
+        });
+        // reference: f64 position of the f32-rounded angles (the encoder's reading)
+        let (xr, yr) = fk64(f64::from(qb1 as f32), f64::from(qb2 as f32));
+        let f_ref = 1.0e7 * (yr - 0.2).max(0.0);
+        max_force_err = max_force_err.max((f64::from(o.f_ve.y) - f_ref).abs());
+        max_force = max_force.max(f_ref);
+        if let Some(((px, py), f)) = prev {
+            e64 += f64::from(f.x) * (xr - px) + f64::from(f.y) * (yr - py);
+        }
+        prev = Some(((xr, yr), o.f_vec));
+        last = Some(o);
+    }
+    let o = last.unwrap();
+    // One count of a 16384-count encoder behind k1 = 0.2 moves the handle ≈1.1e-5 m, i.e.
+    // 115 N of wall force; f32 must stay far below that.
+    assert!(
+        max_force > 4000.0,
+        "the test must reach deep contact ({max_force} N)"
+    );
+    assert!(
+        max_force_err < 2.0,
+        "f32 wall force error {max_force_err} N"
+    );
+    let rel = (f64::from(o.energy) - e64).abs() / e64.abs().max(1e-9);
+    assert!(
+        rel < 1.0e-3,
+        "energy f32 {} vs f64 {e64} (rel {rel})",
+        o.energy
+    );
+}
+
+#[test]
+fn never_panics_on_garbage() {
+    let mut c = Controller::new(
+        TwoLink::new(0.15, 0.15),
+        PlaneWall::paper(),
+        ControllerConfig::PAPER,
+    )
+    .unwrap();
+    for v in [
+        f32::NAN,
+        f32::INFINITY,
+        f32::NEG_INFINITY,
+        f32::MAX,
+        f32::MIN,
+        0.0,
+        1e-40,
+    ] {
+        let o = c.step(&Sensors {
+            q: Vec2::splat(v),
+            qdot: Vec2::splat(v),
+            hand_torque: Some(Vec2::splat(v)),
+            hand_force: Some(Vec2::splat(v)),
+            ..Default::default()
+        });
+        assert!(o.command.torque.is_finite());
+    }
+    assert!(ControllerConfig {
+        delta_e_nd: 0.0,
+        ..ControllerConfig::PAPER
+    }
+    .validate()
+    .is_err());
+    assert!(ControllerConfig {
+        ve_divider: 0,
+        ..ControllerConfig::PAPER
+    }
+    .validate()
+    .is_err());
+}
