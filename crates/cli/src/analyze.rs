@@ -1,0 +1,174 @@
+//! `hapbrake analyze`: passive-FME analysis of a stream of configurations.
+//!
+//! Reads JSON lines on stdin, one configuration each:
+//! `{"q":[θB1,θB2],"qdot":[..],"force":[fx,fy],"hand_torque":[..]}` (angles in rad at the
+//! brake shafts, rad/s, the desired force F_d in N, the optional hand torque per shaft in
+//! N·m), and writes one JSON line each on stdout:
+//! `{"position":[x,y],"reference_forces":{"R1+":[..],"R1-":[..],"R2+":[..],"R2-":[..]},
+//! "region":"full"|"approximate"|"active"|"none","approximation_angle_deg":g|null,
+//! "torque":[..],"control_force":[..], …}`.
+//!
+//! `torque` and `control_force` are the force approximation's (before the brakes' torque
+//! limit, so that `F_cn = F_d` can be read off); `torque_limited` and
+//! `control_force_limited` are what the brakes would actually display. A line that cannot
+//! be analysed (bad JSON, a missing or non-finite field, a singular configuration) gives
+//! `{"error":"…"}` naming what is wrong, and the stream goes on.
+
+use crate::config::Config;
+use clap::Args;
+use hapbrake_core::fme::{approximate, saturate, FmeInput, ReferenceForces};
+use hapbrake_core::{AnyKinematics, Kinematics, Vec2};
+use serde::Deserialize;
+use serde_json::{json, Value};
+use std::io::{BufRead, Write};
+use std::path::PathBuf;
+
+/// Arguments of `hapbrake analyze`.
+#[derive(Args, Debug)]
+pub struct AnalyzeArgs {
+    /// Device description (TOML); the paper's device when absent.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Override a configuration value, `key=value` (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+}
+
+/// One input line.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Line {
+    q: [f32; 2],
+    qdot: [f32; 2],
+    force: [f32; 2],
+    #[serde(default)]
+    hand_torque: Option<[f32; 2]>,
+}
+
+/// What the analysis needs of the device.
+#[derive(Clone, Copy, Debug)]
+pub struct Analyzer {
+    /// The kinematics.
+    pub kin: AnyKinematics,
+    /// Brake torque limits, N·m.
+    pub torque_limit: Vec2,
+    /// Stick deadband, rad/s.
+    pub deadband: Vec2,
+}
+
+fn v2(v: Vec2) -> Value {
+    json!([v.x, v.y])
+}
+
+fn check(name: &str, v: [f32; 2]) -> Result<Vec2, String> {
+    if v.iter().all(|x| x.is_finite()) {
+        Ok(Vec2::from_array(v))
+    } else {
+        Err(format!("field \"{name}\" must be finite, got {v:?}"))
+    }
+}
+
+impl Analyzer {
+    /// Analyse one JSON line; the error names what is wrong.
+    pub fn line(&self, text: &str) -> Result<Value, String> {
+        let l: Line = serde_json::from_str(text).map_err(|e| format!("bad input line: {e}"))?;
+        let q = check("q", l.q)?;
+        let qdot = check("qdot", l.qdot)?;
+        let f_d = check("force", l.force)?;
+        let hand = l.hand_torque.map(|h| check("hand_torque", h)).transpose()?;
+        let jit = self.kin.jacobian_inv_t(q).map_err(|s| {
+            format!(
+                "singular configuration at q = [{}, {}]: det J = {:.3e}, sine between J's columns {:.2e} below {}",
+                q.x, q.y, s.det, s.sine, hapbrake_core::kinematics::SINGULARITY_SINE
+            )
+        })?;
+        let inp = FmeInput {
+            j: self.kin.jacobian(q),
+            jit,
+            qdot,
+            hand_torque: hand,
+            deadband: self.deadband,
+        };
+        let r = ReferenceForces::new(jit);
+        let a = approximate(&inp, f_d);
+        let limited = saturate(a.torque, self.torque_limit);
+        Ok(json!({
+            "position": v2(self.kin.position(q)),
+            "reference_forces": {
+                "R1+": v2(r.plus[0]), "R1-": v2(r.minus[0]),
+                "R2+": v2(r.plus[1]), "R2-": v2(r.minus[1]),
+            },
+            "region": a.region.as_str(),
+            "approximation_angle_deg": a.gamma.map(f32::to_degrees),
+            "torque": v2(a.torque),
+            "control_force": v2(a.force),
+            "torque_limited": v2(limited),
+            "control_force_limited": v2(jit * limited),
+            "available_torque_sign": inp.available(),
+        }))
+    }
+}
+
+/// Run `hapbrake analyze` on stdin/stdout.
+pub fn run(args: AnalyzeArgs) -> Result<(), crate::CliError> {
+    let cfg = Config::load(args.config.as_deref(), &args.sets)?;
+    let cc = cfg.controller_config(None);
+    let an = Analyzer {
+        kin: cfg.kinematics(),
+        torque_limit: cc.torque_limit,
+        deadband: cc.velocity_deadband,
+    };
+    let stdin = std::io::stdin();
+    let stdout = std::io::stdout();
+    let mut out = std::io::BufWriter::new(stdout.lock());
+    for (n, line) in stdin.lock().lines().enumerate() {
+        let line = line.map_err(|e| crate::CliError::new(crate::ExitCode::Failure, format!("reading stdin line {}: {e}", n + 1)))?;
+        if line.trim().is_empty() {
+            continue;
+        }
+        let v = an
+            .line(&line)
+            .unwrap_or_else(|e| json!({ "error": format!("line {}: {e}", n + 1) }));
+        let io = |e: std::io::Error| crate::CliError::new(crate::ExitCode::Failure, format!("writing stdout: {e}"));
+        writeln!(out, "{v}").map_err(io)?;
+        out.flush().map_err(io)?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use hapbrake_core::CoupledTendon;
+
+    fn an() -> Analyzer {
+        Analyzer {
+            kin: AnyKinematics::CoupledTendon(CoupledTendon::PAPER),
+            torque_limit: Vec2::splat(0.565),
+            deadband: Vec2::splat(0.02),
+        }
+    }
+
+    #[test]
+    fn paper_point() {
+        // x = 0.06 m on the wall, moving +x (θ̇B1 < 0, θ̇B2 > 0), F_d = −y
+        let q = CoupledTendon::PAPER.brake_angles(Vec2::new(119.19f32.to_radians(), -91.78f32.to_radians()));
+        let l = format!(r#"{{"q":[{},{}],"qdot":[-1.5,0.04],"force":[0,-100]}}"#, q.x, q.y);
+        let v = an().line(&l).unwrap();
+        assert_eq!(v["region"], "approximate");
+        let g = v["approximation_angle_deg"].as_f64().unwrap();
+        assert!((g - 2.24).abs() < 0.3, "{g}");
+        assert!(v["torque"][0].as_f64().unwrap() == 0.0 && v["torque"][1].as_f64().unwrap() < 0.0);
+        let fy = v["control_force"][1].as_f64().unwrap();
+        assert!((fy + 100.0).abs() < 0.1, "F_cn = F_d: {fy}");
+    }
+
+    #[test]
+    fn bad_lines_name_the_problem() {
+        let a = an();
+        assert!(a.line("{").unwrap_err().contains("bad input line"));
+        assert!(a.line(r#"{"q":[0,0],"qdot":[0,0]}"#).unwrap_err().contains("force"));
+        assert!(a.line(r#"{"q":[0,0],"qdot":[0,0],"force":[1,1],"x":1}"#).unwrap_err().contains("unknown field"));
+        assert!(a.line(r#"{"q":[0,0],"qdot":[0,0],"force":[1,1]}"#).unwrap_err().contains("singular"));
+    }
+}
