@@ -29,3 +29,5 @@
 )]
 
 pub mod protocol;
+#[cfg(feature = "std")]
+pub mod serial;

@@ -191,10 +191,16 @@ impl fmt::Display for ProtocolError {
                 write!(f, "bad value {value} (0x{value:X}) in field `{field}`")
             }
             Self::BufferTooSmall { needed, capacity } => {
-                write!(f, "buffer too small: {needed} bytes needed, {capacity} available")
+                write!(
+                    f,
+                    "buffer too small: {needed} bytes needed, {capacity} available"
+                )
             }
             Self::FrameTooLong { capacity } => {
-                write!(f, "frame longer than the {capacity}-byte receive buffer, skipped")
+                write!(
+                    f,
+                    "frame longer than the {capacity}-byte receive buffer, skipped"
+                )
             }
         }
     }

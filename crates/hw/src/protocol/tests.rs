@@ -130,7 +130,10 @@ fn errors_name_what_is_wrong() {
 
 #[test]
 fn reserved_command_bits_and_long_watchdog_are_rejected() {
-    for (flags, wd, field) in [(0x80u8, 5u16, "command.flags"), (1, 5000, "command.watchdog_ms")] {
+    for (flags, wd, field) in [
+        (0x80u8, 5u16, "command.flags"),
+        (1, 5000, "command.watchdog_ms"),
+    ] {
         let m = Message::Command(Command {
             seq: 1,
             flags,
@@ -184,14 +187,20 @@ fn arb_message() -> impl Strategy<Value = Message> {
                     default_watchdog_ms: wd,
                 })
             }),
-        (any::<u16>(), 0u8..4, 0u16..=MAX_WATCHDOG_MS, any::<[i16; 2]>()).prop_map(
-            |(seq, flags, watchdog_ms, torque_mnm)| Message::Command(Command {
-                seq,
-                flags,
-                watchdog_ms,
-                torque_mnm
-            })
-        ),
+        (
+            any::<u16>(),
+            0u8..4,
+            0u16..=MAX_WATCHDOG_MS,
+            any::<[i16; 2]>()
+        )
+            .prop_map(
+                |(seq, flags, watchdog_ms, torque_mnm)| Message::Command(Command {
+                    seq,
+                    flags,
+                    watchdog_ms,
+                    torque_mnm
+                })
+            ),
         (
             any::<u16>(),
             any::<u32>(),

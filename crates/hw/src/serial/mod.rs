@@ -1,0 +1,653 @@
+//! [`SerialDevice`]: the board protocol ([`crate::protocol`]) over a serial port,
+//! implementing [`hapbrake_core::Device`].
+//!
+//! One tick: [`Device::write`] sends a [`Command`] with the next sequence number; the
+//! board applies it and answers one [`Feedback`] with the same seq; the next
+//! [`Device::read`] waits (bounded by [`SerialConfig::reply_timeout`]) for exactly that
+//! feedback, discarding stale ones, re-sending the command under a new seq up to
+//! [`SerialConfig::retries`] times. Encoder counts become radians with the board's
+//! counts per revolution, velocity is the count difference over the board-timestamp
+//! difference.
+//!
+//! USB-serial adapters buffer input for their *latency timer* (16 ms by default on
+//! Linux), which makes a 1 kHz loop impossible; [`latency_timer_diagnostic`] reads it from
+//! sysfs and explains the fix, and [`SerialDevice::open`] collects that diagnostic in
+//! [`SerialDevice::diagnostics`] for the CLI to print.
+//!
+//! Panic contract: nothing here panics on any bytes from the board or any port error;
+//! everything is a [`SerialError`]. Buffers are allocated at construction, none per tick.
+
+use crate::protocol::{
+    self, version_major, Accumulator, Command, Feedback, Hello, HelloAck, Message, CMD_ENABLE,
+    CMD_FAULT_RESET, FEATURE_FORCE_IS_TORQUE, PROTOCOL_VERSION, ST_ENABLED, ST_FAULT_ENCODER,
+    ST_FAULT_MASK, ST_FAULT_OVERCURRENT, ST_FAULT_OVERTEMP, ST_FAULT_SUPPLY, ST_FORCE_IS_TORQUE,
+    ST_WATCHDOG_TRIPPED,
+};
+use hapbrake_core::{BrakeCommand, Device, DeviceError, DeviceInfo, ErrorKind, Sensors, Vec2};
+use serialport::SerialPort;
+use std::io::{self, Read, Write};
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+/// Settings of a [`SerialDevice`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct SerialConfig {
+    /// Baud rate, bit/s (the protocol is sized for 1 Mbaud).
+    pub baud_rate: u32,
+    /// How long `read()` waits for the feedback of one command before re-sending it.
+    pub reply_timeout: Duration,
+    /// How many times `read()` re-sends a command whose feedback did not come.
+    pub retries: u32,
+    /// How long `configure()` waits for each HelloAck.
+    pub handshake_timeout: Duration,
+    /// How many Hellos `configure()` sends before giving up.
+    pub handshake_attempts: u32,
+    /// Watchdog timeout asked of the board in every command, ms (1..=1000).
+    pub watchdog_ms: u16,
+    /// Consecutive feedbacks with a non-advancing board timestamp tolerated before a
+    /// `Sensor` error.
+    pub max_stale_ticks: u32,
+}
+
+impl Default for SerialConfig {
+    fn default() -> Self {
+        SerialConfig {
+            baud_rate: 1_000_000,
+            reply_timeout: Duration::from_millis(3),
+            retries: 1,
+            handshake_timeout: Duration::from_millis(200),
+            handshake_attempts: 3,
+            watchdog_ms: 20,
+            max_stale_ticks: 3,
+        }
+    }
+}
+
+/// Counters of a [`SerialDevice`] (for the run's summary).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct SerialStats {
+    /// Commands sent (including re-sends).
+    pub commands: u64,
+    /// Feedbacks accepted.
+    pub feedbacks: u64,
+    /// Commands re-sent because their feedback did not come in time.
+    pub resends: u64,
+    /// Frames that failed to decode (COBS, CRC, length, type).
+    pub bad_frames: u64,
+    /// Valid frames discarded because their seq was not the awaited one.
+    pub stale_frames: u64,
+    /// The board's own count of bad frames it received (wrapping u8).
+    pub board_rx_errors: u8,
+}
+
+/// What went wrong in a [`SerialDevice`]. Each variant names the frame or field.
+#[derive(Debug, thiserror::Error)]
+pub enum SerialError {
+    /// The port could not be opened.
+    #[error("cannot open serial port {path}: {source}")]
+    Open {
+        /// Port path.
+        path: String,
+        /// The error from the port.
+        source: serialport::Error,
+    },
+    /// Reading from or writing to the port failed.
+    #[error("serial port I/O ({during}): {source}")]
+    Io {
+        /// What the driver was doing.
+        during: &'static str,
+        /// The I/O error.
+        source: io::Error,
+    },
+    /// No answer within the timeout.
+    #[error(
+        "no {what} from the board for seq {seq} within {timeout_us} µs ({attempts} attempt(s))"
+    )]
+    Timeout {
+        /// The awaited message.
+        what: &'static str,
+        /// The last seq sent.
+        seq: u16,
+        /// Timeout per attempt, µs.
+        timeout_us: u128,
+        /// Attempts made.
+        attempts: u32,
+    },
+    /// A frame could not be encoded (a bug) or a required frame was malformed.
+    #[error("protocol: {0}")]
+    Protocol(#[from] protocol::ProtocolError),
+    /// The board speaks another version or has another shape.
+    #[error("incompatible board: {0}")]
+    Incompatible(String),
+    /// The board's watchdog tripped: it released the brakes because commands stopped.
+    #[error("board watchdog tripped (no valid command for {watchdog_ms} ms): brakes released")]
+    WatchdogTripped {
+        /// The watchdog timeout in force, ms.
+        watchdog_ms: u16,
+    },
+    /// The board reports a fault.
+    #[error("board fault (status 0x{status:04X}: {}): brakes released", fault_names(*.status))]
+    Fault {
+        /// The status word.
+        status: u16,
+    },
+    /// The board timestamp stopped advancing: the samples are stale.
+    #[error("stale sample: board timestamp stuck at {timestamp_us} µs for {ticks} ticks")]
+    Stale {
+        /// The repeated timestamp, µs.
+        timestamp_us: u32,
+        /// Consecutive stale ticks.
+        ticks: u32,
+    },
+    /// A lifecycle call out of order.
+    #[error("{0}")]
+    Lifecycle(&'static str),
+}
+
+/// Names of the fault bits set in `status`, comma-separated.
+pub fn fault_names(status: u16) -> String {
+    let names: Vec<&str> = [
+        (ST_FAULT_OVERCURRENT, "over-current"),
+        (ST_FAULT_ENCODER, "encoder"),
+        (ST_FAULT_SUPPLY, "supply"),
+        (ST_FAULT_OVERTEMP, "over-temperature"),
+        (ST_WATCHDOG_TRIPPED, "watchdog"),
+    ]
+    .iter()
+    .filter(|(b, _)| status & b != 0)
+    .map(|&(_, n)| n)
+    .collect();
+    if names.is_empty() {
+        "none".into()
+    } else {
+        names.join(", ")
+    }
+}
+
+impl DeviceError for SerialError {
+    fn kind(&self) -> ErrorKind {
+        match self {
+            SerialError::Open { source, .. } => match source.kind() {
+                serialport::ErrorKind::NoDevice => ErrorKind::Disconnected,
+                _ => ErrorKind::Other,
+            },
+            SerialError::Io { source, .. } => match source.kind() {
+                io::ErrorKind::TimedOut => ErrorKind::Timeout,
+                _ => ErrorKind::Disconnected,
+            },
+            SerialError::Timeout { .. } => ErrorKind::Timeout,
+            SerialError::Protocol(_) => ErrorKind::Protocol,
+            SerialError::Incompatible(_) => ErrorKind::Incompatible,
+            SerialError::WatchdogTripped { .. } | SerialError::Fault { .. } => {
+                ErrorKind::DeviceFault
+            }
+            SerialError::Stale { .. } => ErrorKind::Sensor,
+            SerialError::Lifecycle(_) => ErrorKind::Other,
+        }
+    }
+}
+
+/// The latency-timer diagnostic for a serial port path, if there is one to give.
+///
+/// For a `ttyUSB*` device (symlinks such as `/dev/serial/by-id/...` are resolved) reads
+/// `/sys/bus/usb-serial/devices/<tty>/latency_timer`; returns a message explaining the
+/// fix when it is above 1 ms. `None` for other ports or when the file is not there.
+pub fn latency_timer_diagnostic(path: &str) -> Option<String> {
+    latency_timer_diagnostic_in(Path::new("/sys/bus/usb-serial/devices"), path)
+}
+
+/// [`latency_timer_diagnostic`] with another sysfs directory (for tests).
+pub fn latency_timer_diagnostic_in(sysfs_usb_serial: &Path, path: &str) -> Option<String> {
+    let resolved = std::fs::canonicalize(path).unwrap_or_else(|_| Path::new(path).into());
+    let tty = resolved.file_name()?.to_str()?.to_owned();
+    if !tty.starts_with("ttyUSB") {
+        return None;
+    }
+    let file = sysfs_usb_serial.join(&tty).join("latency_timer");
+    let ms: u32 = std::fs::read_to_string(&file).ok()?.trim().parse().ok()?;
+    (ms > 1).then(|| {
+        format!(
+            "warning: {path} is a USB-serial adapter whose latency timer is {ms} ms \
+             ({}): received bytes wait up to {ms} ms in the adapter, which breaks a 1 kHz \
+             loop. Set it to 1 ms: `echo 1 | sudo tee {}` or `setserial /dev/{tty} \
+             low_latency` (a udev rule makes it permanent).",
+            file.display(),
+            file.display()
+        )
+    })
+}
+
+/// A brake-amplifier board on a serial port. See the module docs.
+pub struct SerialDevice {
+    port: Box<dyn SerialPort>,
+    cfg: SerialConfig,
+    acc: Accumulator,
+    rx: [u8; 256],
+    rx_pos: usize,
+    rx_len: usize,
+    tx: [u8; protocol::MAX_WIRE_LEN],
+    seq: u16,
+    outstanding: Option<u16>,
+    last_cmd: Command,
+    info: Option<HelloAck>,
+    active: bool,
+    prev: Option<(u32, [i32; 2])>,
+    qdot: Vec2,
+    time_us: u64,
+    stale_ticks: u32,
+    last_feedback: Option<Feedback>,
+    stats: SerialStats,
+    diagnostics: Vec<String>,
+}
+
+impl std::fmt::Debug for SerialDevice {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("SerialDevice")
+            .field("port", &self.port.name())
+            .field("seq", &self.seq)
+            .field("active", &self.active)
+            .field("stats", &self.stats)
+            .finish()
+    }
+}
+
+fn release_command() -> Command {
+    Command::default()
+}
+
+impl SerialDevice {
+    /// Open `path` (8N1, no flow control) and check its latency timer.
+    pub fn open(path: &str, cfg: SerialConfig) -> Result<Self, SerialError> {
+        let port = serialport::new(path, cfg.baud_rate)
+            .data_bits(serialport::DataBits::Eight)
+            .parity(serialport::Parity::None)
+            .stop_bits(serialport::StopBits::One)
+            .flow_control(serialport::FlowControl::None)
+            .timeout(cfg.reply_timeout)
+            .open()
+            .map_err(|source| SerialError::Open {
+                path: path.into(),
+                source,
+            })?;
+        let mut dev = Self::from_port(port, cfg);
+        dev.diagnostics.extend(latency_timer_diagnostic(path));
+        Ok(dev)
+    }
+
+    /// Use an already opened port (e.g. one end of a pseudo-terminal pair).
+    pub fn from_port(port: Box<dyn SerialPort>, cfg: SerialConfig) -> Self {
+        SerialDevice {
+            port,
+            cfg,
+            acc: Accumulator::new(),
+            rx: [0; 256],
+            rx_pos: 0,
+            rx_len: 0,
+            tx: [0; protocol::MAX_WIRE_LEN],
+            seq: 0,
+            outstanding: None,
+            last_cmd: release_command(),
+            info: None,
+            active: false,
+            prev: None,
+            qdot: Vec2::ZERO,
+            time_us: 0,
+            stale_ticks: 0,
+            last_feedback: None,
+            stats: SerialStats::default(),
+            diagnostics: Vec::new(),
+        }
+    }
+
+    /// Human-readable warnings about the link (the latency timer), for the CLI to print.
+    pub fn diagnostics(&self) -> &[String] {
+        &self.diagnostics
+    }
+
+    /// Counters since the port was opened.
+    pub fn stats(&self) -> SerialStats {
+        self.stats
+    }
+
+    /// The board's HelloAck, after `configure()`.
+    pub fn board_info(&self) -> Option<&HelloAck> {
+        self.info.as_ref()
+    }
+
+    /// The last feedback accepted (raw counts, status bits).
+    pub fn last_feedback(&self) -> Option<&Feedback> {
+        self.last_feedback.as_ref()
+    }
+
+    fn send(&mut self, msg: &Message) -> Result<(), SerialError> {
+        let n = protocol::encode_frame(msg, &mut self.tx)?;
+        let bytes = self.tx.get(..n).unwrap_or(&[]);
+        self.port
+            .write_all(bytes)
+            .map_err(|source| SerialError::Io {
+                during: "sending a frame",
+                source,
+            })?;
+        Ok(())
+    }
+
+    fn send_command(&mut self, mut cmd: Command) -> Result<u16, SerialError> {
+        self.seq = self.seq.wrapping_add(1);
+        cmd.seq = self.seq;
+        cmd.watchdog_ms = self.cfg.watchdog_ms;
+        self.last_cmd = cmd;
+        self.send(&Message::Command(cmd))?;
+        self.stats.commands += 1;
+        self.outstanding = Some(cmd.seq);
+        Ok(cmd.seq)
+    }
+
+    /// Next decoded message, or `None` at `deadline`. Bad frames are counted and skipped.
+    fn recv_until(&mut self, deadline: Instant) -> Result<Option<Message>, SerialError> {
+        loop {
+            while self.rx_pos < self.rx_len {
+                let b = self.rx.get(self.rx_pos).copied().unwrap_or(0);
+                self.rx_pos += 1;
+                match self.acc.push(b) {
+                    None => {}
+                    Some(Ok(raw)) => {
+                        match Message::parse(&protocol::FrameView::new_unchecked(raw)) {
+                            Ok(m) => return Ok(Some(m)),
+                            Err(_) => self.stats.bad_frames += 1,
+                        }
+                    }
+                    Some(Err(_)) => self.stats.bad_frames += 1,
+                }
+            }
+            let now = Instant::now();
+            if now >= deadline {
+                return Ok(None);
+            }
+            let wait = (deadline - now).max(Duration::from_micros(50));
+            self.port.set_timeout(wait).map_err(|e| SerialError::Io {
+                during: "setting the read timeout",
+                source: e.into(),
+            })?;
+            match self.port.read(&mut self.rx) {
+                Ok(0) => {
+                    return Err(SerialError::Io {
+                        during: "reading",
+                        source: io::Error::new(io::ErrorKind::UnexpectedEof, "port closed"),
+                    })
+                }
+                Ok(n) => {
+                    self.rx_pos = 0;
+                    self.rx_len = n;
+                }
+                Err(e) if e.kind() == io::ErrorKind::TimedOut => {}
+                Err(e) if e.kind() == io::ErrorKind::Interrupted => {}
+                Err(source) => {
+                    return Err(SerialError::Io {
+                        during: "reading",
+                        source,
+                    })
+                }
+            }
+        }
+    }
+
+    /// Wait for the feedback of the outstanding command, re-sending it on timeout.
+    fn await_feedback(&mut self) -> Result<Feedback, SerialError> {
+        let attempts = self.cfg.retries.saturating_add(1);
+        for attempt in 0..attempts {
+            let seq = match self.outstanding {
+                Some(s) if attempt == 0 => s,
+                _ => {
+                    if attempt > 0 {
+                        self.stats.resends += 1;
+                    }
+                    let c = self.last_cmd;
+                    self.send_command(c)?
+                }
+            };
+            let deadline = Instant::now() + self.cfg.reply_timeout;
+            while let Some(m) = self.recv_until(deadline)? {
+                match m {
+                    Message::Feedback(f) if f.seq == seq => {
+                        self.outstanding = None;
+                        self.stats.feedbacks += 1;
+                        self.stats.board_rx_errors = f.rx_errors;
+                        return Ok(f);
+                    }
+                    _ => self.stats.stale_frames += 1,
+                }
+            }
+        }
+        Err(SerialError::Timeout {
+            what: "feedback",
+            seq: self.seq,
+            timeout_us: self.cfg.reply_timeout.as_micros(),
+            attempts,
+        })
+    }
+
+    fn check_status(&self, f: &Feedback) -> Result<(), SerialError> {
+        if f.status & ST_FAULT_MASK != 0 {
+            return Err(SerialError::Fault { status: f.status });
+        }
+        if f.status & ST_WATCHDOG_TRIPPED != 0 {
+            return Err(SerialError::WatchdogTripped {
+                watchdog_ms: self.cfg.watchdog_ms,
+            });
+        }
+        Ok(())
+    }
+
+    fn make_sensors(&mut self, f: &Feedback) -> Result<Sensors, SerialError> {
+        let info = self
+            .info
+            .ok_or(SerialError::Lifecycle("read() before configure()"))?;
+        let scale = |i: usize| {
+            let cpr = info.counts_per_rev.get(i).copied().unwrap_or(1).max(1);
+            std::f64::consts::TAU / f64::from(cpr)
+        };
+        let (s0, s1) = (scale(0), scale(1));
+        let q = Vec2::new(
+            (f64::from(f.counts[0]) * s0) as f32,
+            (f64::from(f.counts[1]) * s1) as f32,
+        );
+        if let Some((pts, pc)) = self.prev {
+            let dt_us = f.timestamp_us.wrapping_sub(pts);
+            if dt_us == 0 {
+                self.stale_ticks += 1;
+                if self.stale_ticks >= self.cfg.max_stale_ticks {
+                    return Err(SerialError::Stale {
+                        timestamp_us: f.timestamp_us,
+                        ticks: self.stale_ticks,
+                    });
+                }
+            } else {
+                self.stale_ticks = 0;
+                let dt = f64::from(dt_us) * 1e-6;
+                let d0 = f.counts[0].wrapping_sub(pc[0]);
+                let d1 = f.counts[1].wrapping_sub(pc[1]);
+                self.qdot = Vec2::new(
+                    (f64::from(d0) * s0 / dt) as f32,
+                    (f64::from(d1) * s1 / dt) as f32,
+                );
+                self.time_us += u64::from(dt_us);
+            }
+        }
+        self.prev = Some((f.timestamp_us, f.counts));
+        let (mut hand_force, mut hand_torque) = (None, None);
+        if let Some([a, b]) = f.force {
+            if f.status & ST_FORCE_IS_TORQUE != 0 || info.features & FEATURE_FORCE_IS_TORQUE != 0 {
+                hand_torque = Some(Vec2::new(f32::from(a) * 1e-3, f32::from(b) * 1e-3));
+            } else {
+                hand_force = Some(Vec2::new(f32::from(a) * 1e-2, f32::from(b) * 1e-2));
+            }
+        }
+        self.last_feedback = Some(*f);
+        Ok(Sensors {
+            timestamp_us: self.time_us,
+            q,
+            qdot: self.qdot,
+            hand_torque,
+            hand_force,
+        })
+    }
+
+    /// Send a release with FAULT_RESET: asks the board to clear latched faults whose
+    /// condition is gone. Returns the status of its feedback.
+    pub fn fault_reset(&mut self) -> Result<u16, SerialError> {
+        self.send_command(Command {
+            flags: CMD_FAULT_RESET,
+            ..release_command()
+        })?;
+        let f = self.await_feedback()?;
+        self.last_cmd = release_command();
+        Ok(f.status)
+    }
+}
+
+fn torque_to_mnm(t: f32, limit_mnm: u16) -> i16 {
+    if !t.is_finite() {
+        return 0;
+    }
+    let lim = f32::from(limit_mnm.min(i16::MAX as u16));
+    (t * 1000.0).round().clamp(-lim, lim) as i16
+}
+
+impl Device for SerialDevice {
+    type Error = SerialError;
+
+    fn configure(&mut self) -> Result<DeviceInfo, SerialError> {
+        self.active = false;
+        let _ = self.port.clear(serialport::ClearBuffer::Input);
+        self.acc.clear();
+        self.rx_len = 0;
+        self.rx_pos = 0;
+        let mut ack = None;
+        'attempts: for _ in 0..self.cfg.handshake_attempts.max(1) {
+            self.seq = self.seq.wrapping_add(1);
+            let seq = self.seq;
+            self.send(&Message::Hello(Hello {
+                seq,
+                host_version: PROTOCOL_VERSION,
+            }))?;
+            let deadline = Instant::now() + self.cfg.handshake_timeout;
+            while let Some(m) = self.recv_until(deadline)? {
+                if let Message::HelloAck(a) = m {
+                    if a.seq == seq {
+                        ack = Some(a);
+                        break 'attempts;
+                    }
+                }
+                self.stats.stale_frames += 1;
+            }
+        }
+        let ack = ack.ok_or(SerialError::Timeout {
+            what: "HelloAck",
+            seq: self.seq,
+            timeout_us: self.cfg.handshake_timeout.as_micros(),
+            attempts: self.cfg.handshake_attempts.max(1),
+        })?;
+        if version_major(ack.protocol_version) != version_major(PROTOCOL_VERSION) {
+            return Err(SerialError::Incompatible(format!(
+                "board speaks protocol {}.{}, this host speaks {}.{} (majors must match)",
+                ack.protocol_version >> 8,
+                ack.protocol_version & 0xFF,
+                PROTOCOL_VERSION >> 8,
+                PROTOCOL_VERSION & 0xFF
+            )));
+        }
+        if ack.brakes != 2 {
+            return Err(SerialError::Incompatible(format!(
+                "board has {} brake(s), a planar device needs 2",
+                ack.brakes
+            )));
+        }
+        self.info = Some(ack);
+        self.outstanding = None;
+        self.prev = None;
+        Ok(DeviceInfo {
+            protocol_version: ack.protocol_version,
+            brakes: ack.brakes,
+            counts_per_rev: ack.counts_per_rev,
+            torque_limit: ack.torque_limit_mnm.map(|t| f32::from(t) * 1e-3),
+        })
+    }
+
+    fn activate(&mut self) -> Result<(), SerialError> {
+        if self.info.is_none() {
+            return Err(SerialError::Lifecycle("activate() before configure()"));
+        }
+        self.send_command(release_command())?;
+        let f = self.await_feedback()?;
+        self.check_status(&f)?;
+        self.prev = None;
+        self.stale_ticks = 0;
+        self.qdot = Vec2::ZERO;
+        self.make_sensors(&f)?;
+        self.active = true;
+        Ok(())
+    }
+
+    fn read(&mut self) -> Result<Sensors, SerialError> {
+        if self.info.is_none() {
+            return Err(SerialError::Lifecycle("read() before configure()"));
+        }
+        let f = self.await_feedback()?;
+        if self.active {
+            self.check_status(&f)?;
+        }
+        self.make_sensors(&f)
+    }
+
+    fn write(&mut self, command: &BrakeCommand) -> Result<(), SerialError> {
+        let Some(info) = self.info else {
+            return Err(SerialError::Lifecycle("write() before configure()"));
+        };
+        if !self.active && !command.is_release() {
+            return Err(SerialError::Lifecycle(
+                "write() of a braking command on an inactive device",
+            ));
+        }
+        let enable = command.enable && self.active;
+        let t = command.torque;
+        let cmd = Command {
+            flags: if enable { CMD_ENABLE } else { 0 },
+            torque_mnm: if enable {
+                [
+                    torque_to_mnm(t.x, info.torque_limit_mnm[0]),
+                    torque_to_mnm(t.y, info.torque_limit_mnm[1]),
+                ]
+            } else {
+                [0, 0]
+            },
+            ..Command::default()
+        };
+        self.send_command(cmd)?;
+        Ok(())
+    }
+
+    fn deactivate(&mut self) -> Result<(), SerialError> {
+        self.active = false;
+        self.send_command(release_command())?;
+        // Best effort: the release is on the wire; wait briefly for its feedback so that
+        // the board has applied it, but a silent board is not an error here (its
+        // watchdog releases the brakes anyway).
+        let seq = self.seq;
+        let deadline = Instant::now() + self.cfg.reply_timeout;
+        while let Ok(Some(m)) = self.recv_until(deadline) {
+            if matches!(m, Message::Feedback(f) if f.seq == seq) {
+                self.outstanding = None;
+                break;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Whether a feedback's status says the brakes are energised.
+pub fn is_enabled(status: u16) -> bool {
+    status & ST_ENABLED != 0
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,205 @@
+use super::*;
+use crate::protocol::board::{BoardEvent, BoardSession};
+use serialport::TTYPort;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+fn ack(version: u16, brakes: u8) -> HelloAck {
+    HelloAck {
+        seq: 0,
+        protocol_version: version,
+        brakes,
+        features: 0,
+        counts_per_rev: [4096, 4096],
+        torque_limit_mnm: [1000, 565],
+        gain_mnm_per_a: [1000, 1000],
+        default_watchdog_ms: 20,
+    }
+}
+
+/// A board on the master end of a pty: counts advance by `speed` per command,
+/// timestamp by 1000 µs per command; `drop_first` commands are not answered.
+fn spawn_board(
+    mut port: TTYPort,
+    info: HelloAck,
+    drop_first: u32,
+    stop: Arc<AtomicBool>,
+) -> std::thread::JoinHandle<Vec<Command>> {
+    std::thread::spawn(move || {
+        let mut board = BoardSession::new(info);
+        let mut acc = Accumulator::new();
+        let mut buf = [0u8; 256];
+        let mut out = [0u8; protocol::MAX_WIRE_LEN];
+        let mut seen = Vec::new();
+        let mut t: u32 = 0;
+        let mut counts = [0i32; 2];
+        port.set_timeout(Duration::from_millis(5)).unwrap();
+        while !stop.load(Ordering::Relaxed) {
+            let n = match port.read(&mut buf) {
+                Ok(n) => n,
+                Err(e) if e.kind() == io::ErrorKind::TimedOut => continue,
+                Err(_) => break,
+            };
+            for &b in &buf[..n] {
+                let Some(r) = acc.push(b) else { continue };
+                let ev = match r {
+                    Ok(raw) => board.handle_frame(raw, t),
+                    Err(e) => board.reject(e),
+                };
+                let reply = match ev {
+                    BoardEvent::Reply(m) => Some(m),
+                    BoardEvent::Command(c) => {
+                        seen.push(c);
+                        t = t.wrapping_add(1000);
+                        counts[0] += 10;
+                        counts[1] -= 5;
+                        if seen.len() as u32 <= drop_first {
+                            None
+                        } else {
+                            Some(board.feedback(t, counts, Some([100, -200])))
+                        }
+                    }
+                    _ => None,
+                };
+                if let Some(m) = reply {
+                    let k = protocol::encode_frame(&m, &mut out).unwrap();
+                    port.write_all(&out[..k]).unwrap();
+                }
+            }
+        }
+        seen
+    })
+}
+
+fn pair() -> (TTYPort, Box<dyn SerialPort>) {
+    let (master, slave) = TTYPort::pair().expect("pty pair");
+    (master, Box::new(slave))
+}
+
+#[test]
+fn handshake_tick_and_release_over_a_pty() {
+    let (master, slave) = pair();
+    let stop = Arc::new(AtomicBool::new(false));
+    let h = spawn_board(master, ack(PROTOCOL_VERSION, 2), 0, stop.clone());
+    let mut dev = SerialDevice::from_port(
+        slave,
+        SerialConfig {
+            reply_timeout: Duration::from_millis(50),
+            ..Default::default()
+        },
+    );
+    let info = dev.configure().unwrap();
+    assert_eq!(info.brakes, 2);
+    assert_eq!(info.counts_per_rev, [4096, 4096]);
+    assert!((info.torque_limit[1] - 0.565).abs() < 1e-6);
+    dev.activate().unwrap();
+    let mut last = None;
+    for _ in 0..20 {
+        let s = dev.read().unwrap();
+        dev.write(&BrakeCommand::new(Vec2::new(0.3, -2.0))).unwrap();
+        last = Some(s);
+    }
+    let s = last.unwrap();
+    // 10 counts per ms on 4096 counts/rev
+    let expect_v = 10.0 * std::f32::consts::TAU / 4096.0 / 1e-3;
+    assert!(
+        (s.qdot.x - expect_v).abs() < 1e-3 * expect_v,
+        "{:?}",
+        s.qdot
+    );
+    assert!(s.qdot.y < 0.0);
+    assert_eq!(s.hand_force, Some(Vec2::new(1.0, -2.0)));
+    dev.deactivate().unwrap();
+    stop.store(true, Ordering::Relaxed);
+    let seen = h.join().unwrap();
+    let enabled: Vec<_> = seen.iter().filter(|c| c.enable()).collect();
+    assert_eq!(enabled.len(), 20);
+    assert_eq!(enabled[0].torque_mnm, [300, -565], "clamped to the limit");
+    let last = seen.last().unwrap();
+    assert!(
+        !last.enable() && last.torque_mnm == [0, 0],
+        "release reached the wire"
+    );
+    assert_eq!(dev.stats().bad_frames, 0);
+}
+
+#[test]
+fn incompatible_version_is_a_clear_error() {
+    let (master, slave) = pair();
+    let stop = Arc::new(AtomicBool::new(false));
+    let h = spawn_board(master, ack(0x0200, 2), 0, stop.clone());
+    let mut dev = SerialDevice::from_port(slave, SerialConfig::default());
+    let e = dev.configure().unwrap_err();
+    assert_eq!(e.kind(), ErrorKind::Incompatible);
+    assert!(e.to_string().contains("2.0"), "{e}");
+    stop.store(true, Ordering::Relaxed);
+    h.join().unwrap();
+}
+
+#[test]
+fn one_brake_board_is_incompatible() {
+    let (master, slave) = pair();
+    let stop = Arc::new(AtomicBool::new(false));
+    let h = spawn_board(master, ack(PROTOCOL_VERSION, 1), 0, stop.clone());
+    let mut dev = SerialDevice::from_port(slave, SerialConfig::default());
+    let e = dev.configure().unwrap_err();
+    assert_eq!(e.kind(), ErrorKind::Incompatible);
+    stop.store(true, Ordering::Relaxed);
+    h.join().unwrap();
+}
+
+#[test]
+fn a_lost_feedback_is_recovered_by_resending() {
+    let (master, slave) = pair();
+    let stop = Arc::new(AtomicBool::new(false));
+    let h = spawn_board(master, ack(PROTOCOL_VERSION, 2), 1, stop.clone());
+    let mut dev = SerialDevice::from_port(
+        slave,
+        SerialConfig {
+            reply_timeout: Duration::from_millis(20),
+            ..Default::default()
+        },
+    );
+    dev.configure().unwrap();
+    dev.activate().unwrap();
+    assert_eq!(dev.stats().resends, 1);
+    stop.store(true, Ordering::Relaxed);
+    h.join().unwrap();
+}
+
+#[test]
+fn silent_board_times_out() {
+    let (_master, slave) = pair();
+    let mut dev = SerialDevice::from_port(
+        slave,
+        SerialConfig {
+            handshake_timeout: Duration::from_millis(10),
+            handshake_attempts: 2,
+            ..Default::default()
+        },
+    );
+    let e = dev.configure().unwrap_err();
+    assert_eq!(e.kind(), ErrorKind::Timeout);
+    assert!(e.to_string().contains("HelloAck"), "{e}");
+}
+
+#[test]
+fn latency_timer_pitfall_is_explained() {
+    let dir = std::env::temp_dir().join(format!("hapbrake-sysfs-{}", std::process::id()));
+    std::fs::create_dir_all(dir.join("ttyUSB7")).unwrap();
+    std::fs::write(dir.join("ttyUSB7/latency_timer"), "16\n").unwrap();
+    let msg = latency_timer_diagnostic_in(&dir, "/dev/ttyUSB7").unwrap();
+    assert!(msg.contains("16 ms") && msg.contains("echo 1") && msg.contains("low_latency"));
+    std::fs::write(dir.join("ttyUSB7/latency_timer"), "1\n").unwrap();
+    assert!(latency_timer_diagnostic_in(&dir, "/dev/ttyUSB7").is_none());
+    assert!(latency_timer_diagnostic_in(&dir, "/dev/ttyACM0").is_none());
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn torque_conversion_saturates_and_rejects_nan() {
+    assert_eq!(torque_to_mnm(0.5656, 565), 565);
+    assert_eq!(torque_to_mnm(-0.1234, 565), -123);
+    assert_eq!(torque_to_mnm(f32::NAN, 565), 0);
+    assert_eq!(torque_to_mnm(1e9, 60000), i16::MAX);
+}
