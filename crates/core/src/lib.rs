@@ -53,6 +53,7 @@ pub mod device;
 pub mod energy;
 pub mod env;
 pub mod fme;
+pub mod guard;
 pub mod kinematics;
 pub mod sdof;
 
