@@ -1,0 +1,385 @@
+//! The simulator's parameters: everything the paper does not state.
+//!
+//! The paper gives the geometry (l1 = l2 = 0.15 m, k1 = 0.2, k2 = 0.4), brake 2's
+//! saturation torque (0.565 N·m) and the rates; the device description (`[kinematics]`,
+//! `[brakes]`, `[encoders]`, `[sensors]` in `configs/paper-2007.toml`) carries those and is
+//! passed to the simulator separately as a [`crate::DeviceModel`]. [`SimParams`] is the
+//! rest — the arm's inertias, the brakes' imperfections, the hand, the physics rate — the
+//! `[sim]` table of the configuration. Every default below is documented with its value
+//! and why it is plausible for the paper's device: a small aluminium two-link arm with two
+//! magnetic-particle brakes at the base and a handle with a small force/torque sensor.
+//!
+//! All fields have defaults (`#[serde(default)]`), unknown keys are rejected, and
+//! [`SimParams::validate`] names the offending field.
+
+use serde::{Deserialize, Serialize};
+
+/// The simulator's parameters (the `[sim]` table of the configuration).
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct SimParams {
+    /// Physics (integration) rate, Hz. Default 10 000: ten physics steps per 1 kHz control
+    /// tick, so that the brake lag, the stick–slip transitions and the hand's spring are
+    /// resolved well inside one control period (the fastest mechanical mode, the hand spring
+    /// on the ≈0.1 kg effective handle mass, is ≈10 Hz; ω·dt ≈ 0.006).
+    pub physics_rate_hz: f64,
+    /// Inertial parameters of the arm.
+    pub arm: ArmParams,
+    /// Imperfections of the brakes beyond the device description's limit, gain and lag.
+    pub brake: BrakeParams,
+    /// Sensor imperfections.
+    pub sensor: SensorParams,
+    /// The human hand.
+    pub hand: HandParams,
+}
+
+impl Default for SimParams {
+    fn default() -> Self {
+        SimParams {
+            physics_rate_hz: 10_000.0,
+            arm: ArmParams::default(),
+            brake: BrakeParams::default(),
+            sensor: SensorParams::default(),
+            hand: HandParams::default(),
+        }
+    }
+}
+
+/// Masses and inertias of the two-link arm (planar, horizontal: no gravity).
+///
+/// Defaults: link 1 is a 150 mm aluminium bar of 20 × 6 mm (≈49 g) carrying the elbow
+/// pulley P2b, its bearing and the tendon (≈60 g), so 0.11 kg with the centre of mass at
+/// 0.09 m; link 2 a 150 mm bar of 15 × 5 mm (≈30 g) plus fittings, 0.05 kg at 0.075 m;
+/// the handle with a small six-axis force/torque sensor (ATI Nano17-class, 9 g) and its
+/// knob, 0.08 kg at the link-2 tip. Centroidal inertias are those of slender rods,
+/// `m l²/12`, doubled for link 1 for its pulley. The brake rotors (small magnetic-particle
+/// brakes of 0.5–1 N·m: rotor inertia of order 10⁻⁵ kg·m², Placid B2 / Ogura OPB-class
+/// catalogue values) plus the base pulleys P1a/P2a sit on the brake shafts, where `q` is
+/// measured, so they enter the mass matrix in brake-shaft coordinates unscaled. Behind the
+/// reductions (1/k1² = 25, 1/k2² = 6.25) they are a noticeable share of the inertia felt
+/// at the joints.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct ArmParams {
+    /// Mass of link 1, kg (default 0.11).
+    pub link1_mass_kg: f64,
+    /// Distance of link 1's centre of mass from joint 1, m (default 0.09).
+    pub link1_com_m: f64,
+    /// Centroidal moment of inertia of link 1, kg·m² (default 4.1·10⁻⁴).
+    pub link1_inertia_kg_m2: f64,
+    /// Mass of link 2, kg (default 0.05).
+    pub link2_mass_kg: f64,
+    /// Distance of link 2's centre of mass from joint 2, m (default 0.075).
+    pub link2_com_m: f64,
+    /// Centroidal moment of inertia of link 2, kg·m² (default 9.4·10⁻⁵).
+    pub link2_inertia_kg_m2: f64,
+    /// Point mass at the handle (link-2 tip): handle and force/torque sensor, kg
+    /// (default 0.08).
+    pub handle_mass_kg: f64,
+    /// Rotor (plus base pulley) inertia on each brake shaft, kg·m² (default 2·10⁻⁵ each).
+    pub rotor_inertia_kg_m2: [f64; 2],
+    /// Viscous bearing friction on each brake shaft, N·m·s/rad (default 2·10⁻⁵: ball
+    /// bearings and tendon bending, a few mN·m at the shaft speeds of the experiment).
+    pub shaft_damping_n_m_s: [f64; 2],
+}
+
+impl Default for ArmParams {
+    fn default() -> Self {
+        ArmParams {
+            link1_mass_kg: 0.11,
+            link1_com_m: 0.09,
+            link1_inertia_kg_m2: 4.1e-4,
+            link2_mass_kg: 0.05,
+            link2_com_m: 0.075,
+            link2_inertia_kg_m2: 9.4e-5,
+            handle_mass_kg: 0.08,
+            rotor_inertia_kg_m2: [2.0e-5, 2.0e-5],
+            shaft_damping_n_m_s: [2.0e-5, 2.0e-5],
+        }
+    }
+}
+
+/// Brake imperfections (the limit, current-to-torque gain and time constant come from the
+/// device description's `[brakes]` table).
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct BrakeParams {
+    /// Ratio of the brake's true current-to-torque gain to the gain the amplifier assumes
+    /// (dimensionless, default 1.0: a perfectly calibrated brake; 0.9 models a brake that
+    /// gives 10 % less torque than commanded).
+    pub gain_error: f64,
+    /// Residual drag of a released brake, N·m (default 0.003: magnetic-particle brakes
+    /// drag ≈0.5 % of their rating with no current).
+    pub residual_torque_n_m: f64,
+    /// Override of the device description's first-order brake time constant, s (`None`:
+    /// use the description's; the paper's default description says 5 ms).
+    pub time_constant_s: Option<f64>,
+}
+
+impl Default for BrakeParams {
+    fn default() -> Self {
+        BrakeParams {
+            gain_error: 1.0,
+            residual_torque_n_m: 0.003,
+            time_constant_s: None,
+        }
+    }
+}
+
+/// Sensor imperfections (the encoder resolution comes from the device description).
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct SensorParams {
+    /// Cut-off of a first-order low-pass filter on the differenced encoder velocity, Hz
+    /// (default 0: no filter, the plain difference of quantised positions over T as in the
+    /// paper).
+    pub velocity_filter_hz: f64,
+    /// Standard deviation of white noise on each component of the measured hand force, N
+    /// (default 0.0; 0.05 is typical of a Nano17 at 1 kHz).
+    pub force_noise_n: f64,
+    /// Seed of the noise generator (default 1).
+    pub seed: u64,
+}
+
+impl Default for SensorParams {
+    fn default() -> Self {
+        SensorParams {
+            velocity_filter_hz: 0.0,
+            force_noise_n: 0.0,
+            seed: 1,
+        }
+    }
+}
+
+/// The passive human hand: a force-limited spring–damper between the handle and a
+/// reference point that approaches the wall, presses into it and moves along it.
+///
+/// Defaults: a relaxed grasp of a stylus-like handle has a stiffness of a few hundred N/m
+/// and a damping of a few N·s/m (Hogan 1989; Kuchenbecker et al. 2003 measure 100–600 N/m
+/// and 2–10 N·s/m for a fingertip grasp). The normal push is limited to the paper's
+/// observed F_hy < 2.5 N; the reference is placed `press_depth_m` behind the wall surface
+/// so that a handle held at the surface is pushed with that limit. The path runs from
+/// x ≈ 0.06 m to x ≈ 0.18 m along the wall (Fig. 11/12) at 15 mm/s, which puts it in the
+/// 10 s of the paper's plots.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct HandParams {
+    /// Stiffness of the hand's spring, N/m (default 300).
+    pub stiffness_n_m: f64,
+    /// Damping of the hand, N·s/m (default 4).
+    pub damping_n_s_m: f64,
+    /// Limit of the hand force along the wall normal, N (default 2.5, the paper's F_hy).
+    pub max_normal_force_n: f64,
+    /// Limit of the hand force along the wall tangent, N (default 6).
+    pub max_tangential_force_n: f64,
+    /// Initial gap between the handle and the wall surface, m (default 0.01).
+    pub start_gap_m: f64,
+    /// Speed at which the reference approaches the wall, m/s (default 0.02).
+    pub approach_speed_m_s: f64,
+    /// Depth of the reference behind the wall surface while pressing, m (default 0.02:
+    /// 300 N/m · 0.02 m = 6 N > the 2.5 N limit, so the push is the limit).
+    pub press_depth_m: f64,
+    /// Dwell between reaching the press depth and starting to move along the wall, s
+    /// (default 0.3).
+    pub dwell_s: f64,
+    /// Speed of the reference along the wall, m/s (default 0.015).
+    pub tangential_speed_m_s: f64,
+    /// Arc-length position of the path's start along the wall, measured from the wall's
+    /// reference point in the scenario, m. For the paper's wall the reference point is
+    /// x = 0 and the start x = 0.06 m (default 0.06).
+    pub path_start_m: f64,
+    /// Length of the path along the wall, m (default 0.12: x = 0.06 → 0.18 m).
+    pub path_length_m: f64,
+}
+
+impl Default for HandParams {
+    fn default() -> Self {
+        HandParams {
+            stiffness_n_m: 300.0,
+            damping_n_s_m: 4.0,
+            max_normal_force_n: 2.5,
+            max_tangential_force_n: 6.0,
+            start_gap_m: 0.01,
+            approach_speed_m_s: 0.02,
+            press_depth_m: 0.02,
+            dwell_s: 0.3,
+            tangential_speed_m_s: 0.015,
+            path_start_m: 0.06,
+            path_length_m: 0.12,
+        }
+    }
+}
+
+fn check(field: &str, value: f64, ok: bool, allowed: &str) -> Result<(), String> {
+    if ok && value.is_finite() {
+        Ok(())
+    } else {
+        Err(format!("sim.{field} = {value} is invalid: allowed {allowed}"))
+    }
+}
+
+impl SimParams {
+    /// Check every field; the error names the field (as `sim.table.key`), its value and
+    /// the allowed range.
+    pub fn validate(&self) -> Result<(), String> {
+        let p = self;
+        check(
+            "physics_rate_hz",
+            p.physics_rate_hz,
+            p.physics_rate_hz >= 100.0 && p.physics_rate_hz <= 10.0e6,
+            "100 Hz ≤ physics_rate_hz ≤ 10 MHz",
+        )?;
+        let a = &p.arm;
+        for (f, v) in [
+            ("arm.link1_mass_kg", a.link1_mass_kg),
+            ("arm.link1_com_m", a.link1_com_m),
+            ("arm.link1_inertia_kg_m2", a.link1_inertia_kg_m2),
+            ("arm.link2_mass_kg", a.link2_mass_kg),
+            ("arm.link2_com_m", a.link2_com_m),
+            ("arm.link2_inertia_kg_m2", a.link2_inertia_kg_m2),
+            ("arm.handle_mass_kg", a.handle_mass_kg),
+            ("arm.rotor_inertia_kg_m2[0]", a.rotor_inertia_kg_m2[0]),
+            ("arm.rotor_inertia_kg_m2[1]", a.rotor_inertia_kg_m2[1]),
+            ("arm.shaft_damping_n_m_s[0]", a.shaft_damping_n_m_s[0]),
+            ("arm.shaft_damping_n_m_s[1]", a.shaft_damping_n_m_s[1]),
+        ] {
+            check(f, v, v >= 0.0, "≥ 0")?;
+        }
+        // The mass matrix must be positive definite: some inertia on each joint.
+        check(
+            "arm.link1_inertia_kg_m2",
+            a.link1_inertia_kg_m2,
+            a.link1_inertia_kg_m2 + a.rotor_inertia_kg_m2[0] > 0.0,
+            "> 0 (or a rotor inertia > 0): the arm needs inertia",
+        )?;
+        check(
+            "arm.link2_inertia_kg_m2",
+            a.link2_inertia_kg_m2,
+            a.link2_inertia_kg_m2 + a.rotor_inertia_kg_m2[1] > 0.0,
+            "> 0 (or a rotor inertia > 0): the arm needs inertia",
+        )?;
+        let b = &p.brake;
+        check(
+            "brake.gain_error",
+            b.gain_error,
+            b.gain_error >= 0.0 && b.gain_error <= 10.0,
+            "0 ≤ gain_error ≤ 10",
+        )?;
+        check(
+            "brake.residual_torque_n_m",
+            b.residual_torque_n_m,
+            b.residual_torque_n_m >= 0.0,
+            "≥ 0 N·m",
+        )?;
+        if let Some(tc) = b.time_constant_s {
+            check(
+                "brake.time_constant_s",
+                tc,
+                (0.0..=1.0).contains(&tc),
+                "0 ≤ time_constant_s ≤ 1 s",
+            )?;
+        }
+        let s = &p.sensor;
+        check(
+            "sensor.velocity_filter_hz",
+            s.velocity_filter_hz,
+            s.velocity_filter_hz >= 0.0,
+            "≥ 0 Hz (0: no filter)",
+        )?;
+        check(
+            "sensor.force_noise_n",
+            s.force_noise_n,
+            s.force_noise_n >= 0.0,
+            "≥ 0 N",
+        )?;
+        let h = &p.hand;
+        for (f, v, ok, allowed) in [
+            (
+                "hand.stiffness_n_m",
+                h.stiffness_n_m,
+                h.stiffness_n_m >= 0.0,
+                "≥ 0 N/m",
+            ),
+            (
+                "hand.damping_n_s_m",
+                h.damping_n_s_m,
+                h.damping_n_s_m >= 0.0,
+                "≥ 0 N·s/m",
+            ),
+            (
+                "hand.max_normal_force_n",
+                h.max_normal_force_n,
+                h.max_normal_force_n >= 0.0,
+                "≥ 0 N",
+            ),
+            (
+                "hand.max_tangential_force_n",
+                h.max_tangential_force_n,
+                h.max_tangential_force_n >= 0.0,
+                "≥ 0 N",
+            ),
+            (
+                "hand.start_gap_m",
+                h.start_gap_m,
+                h.start_gap_m >= 0.0 && h.start_gap_m <= 0.1,
+                "0 ≤ start_gap_m ≤ 0.1 m",
+            ),
+            (
+                "hand.approach_speed_m_s",
+                h.approach_speed_m_s,
+                h.approach_speed_m_s > 0.0,
+                "> 0 m/s",
+            ),
+            (
+                "hand.press_depth_m",
+                h.press_depth_m,
+                h.press_depth_m >= 0.0 && h.press_depth_m <= 0.1,
+                "0 ≤ press_depth_m ≤ 0.1 m",
+            ),
+            ("hand.dwell_s", h.dwell_s, h.dwell_s >= 0.0, "≥ 0 s"),
+            (
+                "hand.tangential_speed_m_s",
+                h.tangential_speed_m_s,
+                h.tangential_speed_m_s >= 0.0,
+                "≥ 0 m/s",
+            ),
+            (
+                "hand.path_start_m",
+                h.path_start_m,
+                h.path_start_m.abs() <= 1.0,
+                "|path_start_m| ≤ 1 m",
+            ),
+            (
+                "hand.path_length_m",
+                h.path_length_m,
+                h.path_length_m >= 0.0 && h.path_length_m <= 1.0,
+                "0 ≤ path_length_m ≤ 1 m",
+            ),
+        ] {
+            check(f, v, ok, allowed)?;
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid() {
+        SimParams::default().validate().unwrap();
+    }
+
+    #[test]
+    fn validation_names_the_field() {
+        let mut p = SimParams::default();
+        p.hand.approach_speed_m_s = 0.0;
+        let e = p.validate().unwrap_err();
+        assert!(e.contains("sim.hand.approach_speed_m_s"), "{e}");
+        let mut p = SimParams::default();
+        p.arm.rotor_inertia_kg_m2[1] = f64::NAN;
+        let e = p.validate().unwrap_err();
+        assert!(e.contains("rotor_inertia_kg_m2[1]"), "{e}");
+    }
+}
