@@ -71,6 +71,14 @@ pub enum ConfigError {
         /// The allowed range or set.
         allowed: String,
     },
+    /// A `[sim]` value out of range (the message, from `hapbrake-sim`, names the key).
+    #[error("{origin}: {message}")]
+    Sim {
+        /// The file name (or the built-in default's name).
+        origin: String,
+        /// `sim.key = value is invalid: allowed …`.
+        message: String,
+    },
 }
 
 /// `kinematics.type`.
@@ -280,9 +288,9 @@ pub struct Config {
     /// `[loop]`.
     #[serde(rename = "loop")]
     pub rt: LoopConfig,
-    /// `[sim]`: the simulator's parameters (passed through to `hapbrake-sim`).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub sim: Option<toml::Table>,
+    /// `[sim]`: the simulator's parameters (optional; `hapbrake_sim::SimParams`'s defaults).
+    #[serde(default)]
+    pub sim: hapbrake_sim::SimParams,
     /// Where this configuration came from (file name, or the built-in default).
     #[serde(skip)]
     pub origin: String,
@@ -697,6 +705,11 @@ impl Config {
                 "16 ≤ log_buffer ≤ 16777216 samples",
             ));
         }
+        // [sim]
+        self.sim.validate().map_err(|message| ConfigError::Sim {
+            origin: self.origin.clone(),
+            message,
+        })?;
         Ok(())
     }
 }
@@ -944,6 +957,8 @@ mod tests {
         let e = err(&["kinematics.l3=0.1"]);
         assert!(e.contains("l3") && e.contains("[kinematics]"), "{e}");
         assert!(e.contains("paper-2007.toml"), "{e}");
+        let e = err(&["sim.arm.wings=2"]);
+        assert!(e.contains("wings"), "{e}");
         let e = err(&["nosuchtable.x=1"]);
         assert!(e.contains("nosuchtable"), "{e}");
     }
@@ -1018,6 +1033,7 @@ mod tests {
             ("loop.max_q_jump_rad=0", "loop.max_q_jump_rad", "0"),
             ("loop.rate_hz=500", "loop.rate_hz", "500"),
             ("loop.log_buffer=1", "loop.log_buffer", "1"),
+            ("sim.physics_rate_hz=1", "sim.physics_rate_hz", "1"),
         ] {
             let e = err(&[set]);
             assert!(
