@@ -28,6 +28,7 @@
     )
 )]
 
+pub mod can;
 pub mod protocol;
 #[cfg(feature = "std")]
 pub mod serial;
