@@ -1,0 +1,179 @@
+//! The host twin of the example firmware (`firmware/src/main.rs`).
+//!
+//! Runs the same scenario (`firmware/src/scenario.rs`, included with `#[path]`) through
+//! hapbrake-core on the host and prints the same `T` and `D` lines. With
+//! `--compare FILE` it reads the firmware's semihosting output from FILE and compares:
+//!
+//! - every `T`/`D` line equal → "bit-identical", exit 0;
+//! - otherwise every printed value is compared as `f32` bits; a difference of at most
+//!   `MAX_ULPS` ulps or a relative difference of at most `MAX_REL` passes (exit 0, with
+//!   the largest difference reported), anything else (or a missing line, a different
+//!   region, a firmware that did not end with `E ok`) fails with exit 1.
+//!
+//! Usage: `hapbrake-firmware-host [--compare FIRMWARE_OUTPUT]`.
+
+use std::process::ExitCode;
+
+#[path = "../../src/scenario.rs"]
+#[allow(dead_code)]
+mod scenario;
+
+/// Largest accepted difference in units in the last place of an `f32`.
+const MAX_ULPS: u32 = 4;
+/// Largest accepted relative difference.
+const MAX_REL: f64 = 1.0e-5;
+
+fn host_lines() -> Vec<String> {
+    let mut lines = Vec::new();
+    let mut buf = scenario::LineBuf::default();
+    let r = scenario::run(
+        &mut buf,
+        |b: &scenario::LineBuf| lines.push(b.as_str().to_owned()),
+        |c, s| c.step(s),
+    );
+    if r.is_err() {
+        eprintln!("host: a line did not fit the line buffer");
+    }
+    lines
+}
+
+fn ulps(a: f32, b: f32) -> u32 {
+    // Map to a monotonic integer line so that neighbouring floats differ by 1.
+    let key = |x: f32| {
+        let i = x.to_bits() as i32;
+        if i < 0 {
+            i32::MIN - i
+        } else {
+            i
+        }
+    };
+    key(a).abs_diff(key(b))
+}
+
+/// Compare one line's fields; Err(description) when they are not within tolerance.
+/// Returns (max ulps, max relative difference).
+fn compare_line(host: &str, fw: &str) -> Result<(u32, f64), String> {
+    let (h, f): (Vec<&str>, Vec<&str>) = (
+        host.split_whitespace().collect(),
+        fw.split_whitespace().collect(),
+    );
+    if h.len() != f.len() {
+        return Err(format!("field count differs:\n  host {host}\n  fw   {fw}"));
+    }
+    let (mut max_ulps, mut max_rel) = (0u32, 0.0f64);
+    for (a, b) in h.iter().zip(&f) {
+        if a == b {
+            continue;
+        }
+        let parse = |s: &str| -> Option<(String, f32)> {
+            let (name, val) = s.split_once('=')?;
+            let hex = val.split('/').next()?;
+            Some((name.to_owned(), f32::from_bits(u32::from_str_radix(hex, 16).ok()?)))
+        };
+        let (Some((na, va)), Some((nb, vb))) = (parse(a), parse(b)) else {
+            return Err(format!("'{a}' vs '{b}':\n  host {host}\n  fw   {fw}"));
+        };
+        if na != nb {
+            return Err(format!("field {na} vs {nb}"));
+        }
+        let u = ulps(va, vb);
+        let scale = f64::from(va.abs().max(vb.abs()));
+        let rel = if scale > 0.0 {
+            f64::from((va - vb).abs()) / scale
+        } else {
+            0.0
+        };
+        if u > MAX_ULPS && rel > MAX_REL {
+            return Err(format!(
+                "{na}: host {va:e} fw {vb:e} ({u} ulps, rel {rel:e}):\n  host {host}\n  fw   {fw}"
+            ));
+        }
+        max_ulps = max_ulps.max(u);
+        max_rel = max_rel.max(rel);
+    }
+    Ok((max_ulps, max_rel))
+}
+
+fn compare(path: &str) -> ExitCode {
+    let text = match std::fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) => {
+            eprintln!("cannot read {path}: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    let fw: Vec<&str> = text
+        .lines()
+        .map(str::trim_end)
+        .filter(|l| l.starts_with("T ") || l.starts_with("D "))
+        .collect();
+    let host = host_lines();
+    if !text.lines().any(|l| l.trim_end() == "E ok") {
+        eprintln!("FAIL: the firmware output does not end with 'E ok'");
+        return ExitCode::FAILURE;
+    }
+    if fw.len() != host.len() {
+        eprintln!(
+            "FAIL: firmware printed {} T/D lines, host {}",
+            fw.len(),
+            host.len()
+        );
+        return ExitCode::FAILURE;
+    }
+    let (mut differ, mut max_ulps, mut max_rel) = (0usize, 0u32, 0.0f64);
+    let mut digest_differs = false;
+    for (h, f) in host.iter().zip(&fw) {
+        if h == f {
+            continue;
+        }
+        differ += 1;
+        if h.starts_with("D ") {
+            digest_differs = true;
+            continue;
+        }
+        match compare_line(h, f) {
+            Ok((u, r)) => {
+                max_ulps = max_ulps.max(u);
+                max_rel = max_rel.max(r);
+            }
+            Err(e) => {
+                eprintln!("FAIL: {e}");
+                return ExitCode::FAILURE;
+            }
+        }
+    }
+    if differ == 0 {
+        println!(
+            "firmware vs host: bit-identical ({} T/D lines, digests of all {} ticks x {} controllers equal)",
+            host.len(),
+            scenario::TICKS,
+            scenario::KINDS.len()
+        );
+    } else {
+        println!(
+            "firmware vs host: {differ} of {} lines differ; printed values within {max_ulps} ulps, \
+             max relative difference {max_rel:e} (limits {MAX_ULPS} ulps or {MAX_REL:e}); \
+             per-tick digests {}",
+            host.len(),
+            if digest_differs { "differ" } else { "equal" }
+        );
+    }
+    ExitCode::SUCCESS
+}
+
+fn main() -> ExitCode {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    match args.as_slice() {
+        [] => {
+            for l in host_lines() {
+                println!("{l}");
+            }
+            ExitCode::SUCCESS
+        }
+        [flag, path] if flag == "--compare" => compare(path),
+        _ => {
+            eprintln!("usage: hapbrake-firmware-host [--compare FIRMWARE_OUTPUT]");
+            ExitCode::from(2)
+        }
+    }
+}

@@ -1,0 +1,142 @@
+//! Example firmware: hapbrake-core's wall-following controller on a Cortex-M4F.
+//!
+//! Target `thumbv7em-none-eabihf` (hardware single-precision FPU), board ARM MPS2-AN386
+//! as modelled by `qemu-system-arm -machine mps2-an386 -cpu cortex-m4`. It runs the
+//! basic, indirect and direct controllers of the paper's experiment on the synthesised
+//! sensor data of [`scenario`] (the same module the host check and the benchmarks use),
+//! prints the results over semihosting and exits through semihosting with status 0
+//! (1 on a panic or a hard fault).
+//!
+//! Output (one line each, see `scenario::write_record`):
+//! - `I controller_bytes=N sensors_bytes=N tick_output_bytes=N`: RAM of the core's state;
+//! - `T <kind> <tick> region=.. tau1=<hex>/<dec> ...`: every 50th tick and the last;
+//! - `D <kind> ticks=N digest=<hex>`: FNV-1a over the bits of every tick's outputs;
+//! - `S step_stack_bytes=N`: stack high-water mark of one `Controller::step`, measured by
+//!   painting the stack below the caller and finding the deepest overwritten word;
+//! - `E ok`.
+//!
+//! `unsafe` here is limited to reading the stack pointer's neighbourhood for the stack
+//! measurement; the control code itself (hapbrake-core) forbids `unsafe`.
+
+#![no_std]
+#![no_main]
+
+mod scenario;
+
+use core::fmt::Write as _;
+use cortex_m_rt::{entry, exception, ExceptionFrame};
+use cortex_m_semihosting::{debug, hio};
+use hapbrake_core::{Controller, CoupledTendon, PlaneWall, Sensors, TickOutput};
+use scenario::{Clear as _, LineBuf};
+
+/// One control tick, never inlined so that its frame (and its callees') is what the stack
+/// measurement sees.
+#[inline(never)]
+fn tick(c: &mut Controller<CoupledTendon, PlaneWall>, s: &Sensors) -> TickOutput {
+    c.step(s)
+}
+
+/// Bytes painted below the stack pointer for the measurement.
+const PAINT_BYTES: usize = 2 * 1024;
+/// Gap left between the stack pointer and the painted region (the painting code's frame).
+const GAP_BYTES: usize = 64;
+const PAINT: u32 = 0x5A5A_A5A5;
+
+/// Run `f` on a painted stack; returns its result and the bytes of stack below the gap
+/// that it overwrote (its frames and its callees').
+#[inline(never)]
+fn stack_high_water<R>(f: impl FnOnce() -> R) -> (R, usize) {
+    let sp = cortex_m::register::msp::read() as usize;
+    let top = sp - GAP_BYTES;
+    let bottom = top - PAINT_BYTES;
+    let mut a = bottom;
+    while a < top {
+        // SAFETY: `bottom..top` is inside the 4 MiB RAM below the live stack (memory.x),
+        // owned by nobody until the stack grows into it; no interrupts are enabled.
+        unsafe { core::ptr::write_volatile(a as *mut u32, PAINT) };
+        a += 4;
+    }
+    let r = f();
+    let mut a = bottom;
+    while a < top {
+        // SAFETY: as above, read back after `f` returned.
+        if unsafe { core::ptr::read_volatile(a as *const u32) } != PAINT {
+            break;
+        }
+        a += 4;
+    }
+    // `a` is the deepest overwritten word (or `top` if nothing was used).
+    (r, top - a + GAP_BYTES)
+}
+
+fn print(buf: &LineBuf) {
+    if let Ok(mut out) = hio::hstdout() {
+        let _ = out.write_all(buf.as_str().as_bytes());
+        let _ = out.write_all(b"\n");
+    }
+}
+
+#[entry]
+fn main() -> ! {
+    let mut buf = LineBuf::default();
+    let _ = write!(
+        buf,
+        "I controller_bytes={} sensors_bytes={} tick_output_bytes={}",
+        core::mem::size_of::<Controller<CoupledTendon, PlaneWall>>(),
+        core::mem::size_of::<Sensors>(),
+        core::mem::size_of::<TickOutput>(),
+    );
+    print(&buf);
+
+    let ok = scenario::run(&mut buf, print, |c, s| tick(c, s)).is_ok();
+
+    // Stack: every tick of every controller on a freshly painted stack; the maximum.
+    let mut stack = 0;
+    for kind in scenario::KINDS {
+        let mut c = scenario::controller(kind);
+        for k in 0..scenario::TICKS {
+            let s = scenario::sensors(k);
+            let (o, used) = stack_high_water(|| tick(&mut c, &s));
+            core::hint::black_box(o);
+            stack = stack.max(used);
+        }
+    }
+    let ok = ok && stack < PAINT_BYTES;
+    buf.clear();
+    let _ = write!(buf, "S step_stack_bytes={stack}");
+    print(&buf);
+
+    buf.clear();
+    let _ = write!(buf, "E {}", if ok { "ok" } else { "fail" });
+    print(&buf);
+    debug::exit(if ok {
+        debug::EXIT_SUCCESS
+    } else {
+        debug::EXIT_FAILURE
+    });
+    loop {
+        cortex_m::asm::wfi();
+    }
+}
+
+#[exception]
+unsafe fn HardFault(ef: &ExceptionFrame) -> ! {
+    let mut buf = LineBuf::default();
+    let _ = write!(buf, "HARDFAULT pc={:#010x}", ef.pc());
+    print(&buf);
+    debug::exit(debug::EXIT_FAILURE);
+    loop {
+        cortex_m::asm::wfi();
+    }
+}
+
+#[panic_handler]
+fn panic(info: &core::panic::PanicInfo) -> ! {
+    let mut buf = LineBuf::default();
+    let _ = write!(buf, "PANIC {info}");
+    print(&buf);
+    debug::exit(debug::EXIT_FAILURE);
+    loop {
+        cortex_m::asm::wfi();
+    }
+}
