@@ -1,8 +1,13 @@
 //! # hapbrake-sim
 //!
-//! Simulator for brake-based haptic devices (being written): arm dynamics, stick–slip
-//! brakes, a human hand, the paper's scenarios and metrics.
+//! Simulator for brake-based haptic devices: arm dynamics, stick–slip brakes, a human
+//! hand, the paper's scenarios and metrics.
 
+pub mod arm;
+pub mod brake;
+pub mod hand;
 pub mod params;
+pub mod sim;
 
 pub use params::{ArmParams, BrakeParams, HandParams, SensorParams, SimParams};
+pub use sim::{DeviceModel, SimDevice, SimError, Simulator, Truth};

@@ -23,6 +23,9 @@ pub struct SimParams {
     /// resolved well inside one control period (the fastest mechanical mode, the hand spring
     /// on the ≈0.1 kg effective handle mass, is ≈10 Hz; ω·dt ≈ 0.006).
     pub physics_rate_hz: f64,
+    /// Elbow branch of the initial configuration: −1 for θ2 < 0 (the paper's, θ1 ≈ 119°,
+    /// θ2 ≈ −92° at x = 0.06 m), +1 for θ2 > 0 (default −1).
+    pub elbow_sign: f64,
     /// Inertial parameters of the arm.
     pub arm: ArmParams,
     /// Imperfections of the brakes beyond the device description's limit, gain and lag.
@@ -37,6 +40,7 @@ impl Default for SimParams {
     fn default() -> Self {
         SimParams {
             physics_rate_hz: 10_000.0,
+            elbow_sign: -1.0,
             arm: ArmParams::default(),
             brake: BrakeParams::default(),
             sensor: SensorParams::default(),
@@ -228,6 +232,12 @@ impl SimParams {
             p.physics_rate_hz,
             p.physics_rate_hz >= 100.0 && p.physics_rate_hz <= 10.0e6,
             "100 Hz ≤ physics_rate_hz ≤ 10 MHz",
+        )?;
+        check(
+            "elbow_sign",
+            p.elbow_sign,
+            p.elbow_sign == 1.0 || p.elbow_sign == -1.0,
+            "−1 or +1",
         )?;
         let a = &p.arm;
         for (f, v) in [

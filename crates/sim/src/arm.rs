@@ -1,0 +1,249 @@
+//! Rigid-body dynamics of the planar two-link arms in brake-shaft coordinates (`f64`).
+//!
+//! ## The model
+//!
+//! Both devices are a planar two-link arm (horizontal plane, no gravity) whose *absolute*
+//! link angles `a = (a1, a2)` (link 1 and link 2 measured from the x axis) are a linear
+//! function of the brake-shaft angles `q`:
+//!
+//! - coupled tendon drive (eq. 17): `a1 = θ1 = k1 qB1`,
+//!   `a2 = θ1 + θ2 = (1 − k2) k1 qB1 + k2 qB2`, i.e. `A = [[k1, 0], [(1 − k2) k1, k2]]`;
+//! - plain two-link arm with reductions `θi = ri qi`: `A = [[r1, 0], [r1, r2]]`.
+//!
+//! With `a = A q` the Lagrangian is written once, in absolute angles, and mapped to `q`.
+//! Kinetic energy of link 1 (mass m1, centre of mass at lc1, centroidal inertia I1), link 2
+//! (m2, lc2, I2), the handle (point mass mh at the tip of link 2) and the brake rotors
+//! (inertia Jr,i on shaft i, where `q` is measured, hence unscaled):
+//!
+//! ```text
+//! T = ½ ȧᵀ Mₐ(a) ȧ + ½ Σ Jr,i q̇i²
+//! Mₐ = [[m11, h cos(a1 − a2)], [h cos(a1 − a2), m22]]
+//! m11 = I1 + m1 lc1² + (m2 + mh) l1²,  m22 = I2 + m2 lc2² + mh l2²,  h = (m2 lc2 + mh l2) l1
+//! ```
+//!
+//! Lagrange's equations in `a` give the centripetal/Coriolis vector
+//! `cₐ = h sin(a1 − a2) (ȧ2², −ȧ1²)`; since `A` is constant, in `q`:
+//!
+//! ```text
+//! M(q) q̈ + c(q, q̇) = τ_brake + Jᵀ F_h − B q̇,   M = Aᵀ Mₐ A + diag(Jr),  c = Aᵀ cₐ(a, A q̇)
+//! ```
+//!
+//! where `J = ∂x/∂q` is the handle Jacobian (the same as the core's kinematics) and `B`
+//! the viscous bearing friction. The handle position is `x = l1 (cos a1, sin a1) +
+//! l2 (cos a2, sin a2)`.
+//!
+//! `f64` throughout: the controller runs in `f32`, the physics must be more precise than
+//! what it is checked against.
+
+use glam::{DMat2, DVec2};
+use hapbrake_core::{AnyKinematics, CoupledTendon, TwoLink};
+
+use crate::params::ArmParams;
+
+/// The arm's geometry and inertia, in brake-shaft coordinates.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Arm {
+    /// Link lengths (l1, l2), m.
+    pub l: DVec2,
+    /// `A`: absolute link angles `a = A q` (dimensionless).
+    pub a: DMat2,
+    /// `A⁻¹`.
+    pub a_inv: DMat2,
+    /// m11 of Mₐ, kg·m².
+    pub m11: f64,
+    /// m22 of Mₐ, kg·m².
+    pub m22: f64,
+    /// Coupling h of Mₐ, kg·m².
+    pub h: f64,
+    /// Rotor inertia per brake shaft, kg·m².
+    pub rotor: DVec2,
+    /// Viscous friction per brake shaft, N·m·s/rad.
+    pub damping: DVec2,
+}
+
+/// Everything the integrator needs at one state.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ArmEval {
+    /// Handle position, m.
+    pub x: DVec2,
+    /// Handle velocity, m/s.
+    pub xd: DVec2,
+    /// `J = ∂x/∂q`, m/rad.
+    pub jac: DMat2,
+    /// Mass matrix `M(q)`, kg·m² (brake-shaft coordinates).
+    pub mass: DMat2,
+    /// Centripetal/Coriolis torques `c(q, q̇)`, N·m.
+    pub bias: DVec2,
+}
+
+impl Arm {
+    /// The arm of `kin` with the inertial parameters `p`.
+    pub fn new(kin: &AnyKinematics, p: &ArmParams) -> Arm {
+        let (l1, l2, a) = match kin {
+            AnyKinematics::CoupledTendon(CoupledTendon { l1, l2, k1, k2 }) => {
+                let (k1, k2) = (f64::from(*k1), f64::from(*k2));
+                (
+                    f64::from(*l1),
+                    f64::from(*l2),
+                    DMat2::from_cols(DVec2::new(k1, (1.0 - k2) * k1), DVec2::new(0.0, k2)),
+                )
+            }
+            AnyKinematics::TwoLink(TwoLink { l1, l2, ratio }) => {
+                let (r1, r2) = (f64::from(ratio.x), f64::from(ratio.y));
+                (
+                    f64::from(*l1),
+                    f64::from(*l2),
+                    DMat2::from_cols(DVec2::new(r1, r1), DVec2::new(0.0, r2)),
+                )
+            }
+        };
+        let (m1, m2, mh) = (p.link1_mass_kg, p.link2_mass_kg, p.handle_mass_kg);
+        let (lc1, lc2) = (p.link1_com_m, p.link2_com_m);
+        Arm {
+            l: DVec2::new(l1, l2),
+            a,
+            a_inv: a.inverse(),
+            m11: p.link1_inertia_kg_m2 + m1 * lc1 * lc1 + (m2 + mh) * l1 * l1,
+            m22: p.link2_inertia_kg_m2 + m2 * lc2 * lc2 + mh * l2 * l2,
+            h: (m2 * lc2 + mh * l2) * l1,
+            rotor: DVec2::from_array(p.rotor_inertia_kg_m2),
+            damping: DVec2::from_array(p.shaft_damping_n_m_s),
+        }
+    }
+
+    /// Absolute link angles `a = A q`, rad.
+    pub fn link_angles(&self, q: DVec2) -> DVec2 {
+        self.a * q
+    }
+
+    /// Handle position, m.
+    pub fn position(&self, q: DVec2) -> DVec2 {
+        let a = self.link_angles(q);
+        let (s1, c1) = a.x.sin_cos();
+        let (s2, c2) = a.y.sin_cos();
+        DVec2::new(self.l.x * c1 + self.l.y * c2, self.l.x * s1 + self.l.y * s2)
+    }
+
+    /// Position, velocity, Jacobian, mass matrix and Coriolis torques at `(q, q̇)`.
+    pub fn eval(&self, q: DVec2, qd: DVec2) -> ArmEval {
+        let a = self.a * q;
+        let ad = self.a * qd;
+        let (s1, c1) = a.x.sin_cos();
+        let (s2, c2) = a.y.sin_cos();
+        let (l1, l2) = (self.l.x, self.l.y);
+        // ∂x/∂a, then the chain rule through A
+        let dxda = DMat2::from_cols(DVec2::new(-l1 * s1, l1 * c1), DVec2::new(-l2 * s2, l2 * c2));
+        let jac = dxda * self.a;
+        let c12 = c1 * c2 + s1 * s2; // cos(a1 − a2)
+        let s12 = s1 * c2 - c1 * s2; // sin(a1 − a2)
+        let hc = self.h * c12;
+        let ma = DMat2::from_cols(DVec2::new(self.m11, hc), DVec2::new(hc, self.m22));
+        let mass = self.a.transpose() * ma * self.a + DMat2::from_diagonal(self.rotor);
+        let ca = DVec2::new(self.h * s12 * ad.y * ad.y, -self.h * s12 * ad.x * ad.x);
+        ArmEval {
+            x: DVec2::new(l1 * c1 + l2 * c2, l1 * s1 + l2 * s2),
+            xd: jac * qd,
+            jac,
+            mass,
+            bias: self.a.transpose() * ca,
+        }
+    }
+
+    /// Kinetic energy `½ q̇ᵀ M(q) q̇`, J.
+    pub fn kinetic_energy(&self, q: DVec2, qd: DVec2) -> f64 {
+        let e = self.eval(q, qd);
+        0.5 * qd.dot(e.mass * qd)
+    }
+
+    /// Brake-shaft angles that put the handle at `x` (m) on the elbow branch `elbow_sign`
+    /// (−1: θ2 < 0, the paper's configuration; +1: θ2 > 0), or `None` if unreachable.
+    pub fn inverse(&self, x: DVec2, elbow_sign: f64) -> Option<DVec2> {
+        let (l1, l2) = (self.l.x, self.l.y);
+        let c2 = (x.length_squared() - l1 * l1 - l2 * l2) / (2.0 * l1 * l2);
+        if !(c2.abs() < 1.0) {
+            return None;
+        }
+        let t2 = elbow_sign.signum() * c2.acos();
+        let t1 = x.y.atan2(x.x) - (l2 * t2.sin()).atan2(l1 + l2 * t2.cos());
+        let q = self.a_inv * DVec2::new(t1, t1 + t2);
+        q.is_finite().then_some(q)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use hapbrake_core::{Kinematics, Vec2};
+
+    fn arm() -> (Arm, AnyKinematics) {
+        let k = AnyKinematics::CoupledTendon(CoupledTendon::PAPER);
+        (Arm::new(&k, &ArmParams::default()), k)
+    }
+
+    #[test]
+    fn matches_core_kinematics() {
+        let (arm, k) = arm();
+        for q in [DVec2::new(10.4, -1.3), DVec2::new(9.0, 2.0)] {
+            let e = arm.eval(q, DVec2::ZERO);
+            let qf = Vec2::new(q.x as f32, q.y as f32);
+            let x = k.position(qf);
+            let j = k.jacobian(qf);
+            assert!((e.x.x - f64::from(x.x)).abs() < 1e-6);
+            assert!((e.x.y - f64::from(x.y)).abs() < 1e-6);
+            for (a, b) in [
+                (e.jac.x_axis.x, j.x_axis.x),
+                (e.jac.x_axis.y, j.x_axis.y),
+                (e.jac.y_axis.x, j.y_axis.x),
+                (e.jac.y_axis.y, j.y_axis.y),
+            ] {
+                assert!((a - f64::from(b)).abs() < 1e-6, "{a} vs {b}");
+            }
+        }
+    }
+
+    #[test]
+    fn inverse_kinematics_round_trip_and_paper_angles() {
+        let (arm, _) = arm();
+        let x = DVec2::new(0.06, 0.2);
+        let q = arm.inverse(x, -1.0).unwrap();
+        assert!((arm.position(q) - x).length() < 1e-12);
+        let a = arm.link_angles(q);
+        // θ1 ≈ 119°, θ2 ≈ −92° (Sec. V)
+        assert!((a.x.to_degrees() - 119.0).abs() < 1.0);
+        assert!(((a.y - a.x).to_degrees() + 92.0).abs() < 1.0);
+        assert!(arm.inverse(DVec2::new(0.4, 0.0), -1.0).is_none());
+    }
+
+    /// The Coriolis vector is what Lagrange's equations give: compare
+    /// `d/dt(M q̇) − ∂T/∂q` by finite differences along a free trajectory.
+    #[test]
+    fn coriolis_matches_lagrange_by_finite_differences() {
+        let (arm, _) = arm();
+        let (q, qd) = (DVec2::new(10.0, -0.5), DVec2::new(3.0, -7.0));
+        let e = arm.eval(q, qd);
+        // c = Ṁ q̇ − ∂T/∂q with Ṁ = Σ ∂M/∂q_i q̇_i
+        let h = 1e-6;
+        let mut mdot = DMat2::ZERO;
+        let mut dtdq = DVec2::ZERO;
+        for (i, dq) in [DVec2::X, DVec2::Y].into_iter().enumerate() {
+            let mp = arm.eval(q + dq * h, qd).mass;
+            let mm = arm.eval(q - dq * h, qd).mass;
+            let dm = (mp - mm) * (1.0 / (2.0 * h));
+            mdot += dm * qd[i];
+            dtdq[i] = 0.5 * qd.dot(dm * qd);
+        }
+        let c = mdot * qd - dtdq;
+        assert!((c - e.bias).length() < 1e-6 * (1.0 + c.length()), "{c} vs {}", e.bias);
+    }
+
+    #[test]
+    fn mass_matrix_is_positive_definite() {
+        let (arm, _) = arm();
+        for t in 0..50 {
+            let q = DVec2::new(f64::from(t) * 0.37, f64::from(t) * -0.91);
+            let m = arm.eval(q, DVec2::ZERO).mass;
+            assert!(m.x_axis.x > 0.0 && m.determinant() > 0.0);
+            assert!((m.x_axis.y - m.y_axis.x).abs() < 1e-15);
+        }
+    }
+}

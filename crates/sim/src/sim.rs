@@ -1,0 +1,656 @@
+//! The simulated device: arm + brakes + hand + sensors, stepped in lockstep with a
+//! controller, and the same thing behind [`hapbrake_core::Device`].
+//!
+//! ## Timing
+//!
+//! One control period `T` is `n = round(physics_rate · T)` physics steps of `dt = T / n`
+//! (so the physics rate is rounded to a whole number of steps per tick). The controller's
+//! tick k reads the sensors sampled at `kT`; the command it returns acts during
+//! `[kT, (k+1)T)`, through the brakes' lag; the next sample is taken at `(k+1)T`.
+//!
+//! ## Integrator: semi-implicit (symplectic) Euler at the velocity level
+//!
+//! `v⁺ = v + dt M⁻¹ (τ_other + τ_brake)`, `q⁺ = q + dt v⁺`, with the brake torques solved
+//! for exactly as set-valued friction ([`crate::brake`]). Why not RK4: the brakes are
+//! non-smooth (a friction force that jumps at zero velocity and a stuck state that is a
+//! constraint, not a force), so RK4's fourth order is lost at every stick/slip event, and
+//! its intermediate stages have no well-defined stick state — a stuck shaft would creep
+//! or chatter. The velocity-level step handles stick exactly (`v⁺ = 0`, no creep), makes
+//! the brakes' work per step `−dt Σ C_i |v⁺_i| ≤ 0` by construction, and being symplectic
+//! it does not drift in energy on the conservative part. Its first-order error is
+//! negligible here: the smooth dynamics are slow (the hand spring on the handle mass is
+//! ≈10 Hz, ω dt ≈ 0.006 at 10 kHz) and the virtual wall is not in the physics at all —
+//! its 10⁷ N/m acts only through the brakes, at the control rate.
+//!
+//! ## Sensors
+//!
+//! Encoders quantise each brake-shaft angle to `counts_per_rev` (floor, as a counter
+//! does); the measured velocity is the difference of quantised angles over T, optionally
+//! low-pass filtered. The force/torque sensor at the handle measures the hand force (plus
+//! optional white noise); the hand torque per shaft is `Jᵀ F_h` at the measured angles.
+
+use glam::{DMat2, DVec2};
+use hapbrake_core::{
+    AnyEnvironment, AnyKinematics, BrakeCommand, CoupledTendon, Device, DeviceError, DeviceInfo,
+    ErrorKind, Sensors, Vec2,
+};
+
+use crate::arm::Arm;
+use crate::brake::{solve_with_inverse, Brake, Slip};
+use crate::hand::{Hand, Surface};
+use crate::params::SimParams;
+
+/// The device description the simulator shares with real devices (the configuration's
+/// `[kinematics]`, `[brakes]`, `[encoders]` and `[sensors]` tables).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DeviceModel {
+    /// Kinematics.
+    pub kinematics: AnyKinematics,
+    /// Maximum torque per brake shaft, N·m.
+    pub torque_limit_n_m: [f64; 2],
+    /// Amplifier current-to-torque gain per brake, N·m/A.
+    pub gain_n_m_per_a: [f64; 2],
+    /// First-order brake time constant, s.
+    pub time_constant_s: f64,
+    /// Encoder counts per revolution of each brake shaft.
+    pub counts_per_rev: [u32; 2],
+    /// Whether the sign of the hand torque per shaft is measured (eq. 1b).
+    pub hand_torque_sensor: bool,
+    /// Whether the task-space hand force is measured (direct control, eq. 10).
+    pub hand_force_sensor: bool,
+}
+
+impl DeviceModel {
+    /// The paper's device as in `configs/paper-2007.toml`: coupled tendon drive, 0.565 N·m
+    /// brakes with a 5 ms lag and 0.25 N·m/A, 16384-count encoders, a force/torque sensor
+    /// at the handle.
+    pub fn paper() -> DeviceModel {
+        DeviceModel {
+            kinematics: AnyKinematics::CoupledTendon(CoupledTendon::PAPER),
+            torque_limit_n_m: [0.565, 0.565],
+            gain_n_m_per_a: [0.25, 0.25],
+            time_constant_s: 0.005,
+            counts_per_rev: [16384, 16384],
+            hand_torque_sensor: true,
+            hand_force_sensor: true,
+        }
+    }
+}
+
+/// Errors of the simulator.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SimError {
+    /// A parameter is out of range; the message names it.
+    #[error("{0}")]
+    InvalidParameter(String),
+    /// The handle's start position cannot be reached by the arm.
+    #[error("the start position ({x:.4}, {y:.4}) m is outside the arm's workspace")]
+    Unreachable {
+        /// x, m.
+        x: f64,
+        /// y, m.
+        y: f64,
+    },
+    /// `read`/`write` on a device that is not active.
+    #[error("the simulated device is not active (call configure and activate first)")]
+    NotActive,
+    /// The numerical state became non-finite.
+    #[error("the simulation diverged at t = {t_s} s")]
+    Diverged {
+        /// Simulated time, s.
+        t_s: f64,
+    },
+}
+
+impl DeviceError for SimError {
+    fn kind(&self) -> ErrorKind {
+        match self {
+            SimError::InvalidParameter(_) | SimError::Unreachable { .. } => ErrorKind::Incompatible,
+            SimError::NotActive => ErrorKind::Other,
+            SimError::Diverged { .. } => ErrorKind::DeviceFault,
+        }
+    }
+}
+
+/// The true state of the simulated device after a control period, for logging.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct Truth {
+    /// Simulated time, s.
+    pub t_s: f64,
+    /// Brake-shaft angles, rad.
+    pub q: DVec2,
+    /// Brake-shaft velocities, rad/s.
+    pub qd: DVec2,
+    /// Handle position, m.
+    pub x: DVec2,
+    /// Handle velocity, m/s.
+    pub xd: DVec2,
+    /// Force of the hand on the handle, N.
+    pub hand_force: DVec2,
+    /// The hand's reference point, m.
+    pub hand_reference: DVec2,
+    /// Brake torques actually acting, averaged over the last control period, N·m.
+    pub brake_torque: DVec2,
+    /// Brake torque capacities at the end of the period, N·m.
+    pub brake_capacity: DVec2,
+    /// Amplifier currents, A.
+    pub brake_current: DVec2,
+    /// Fraction of the last period's physics steps in which each brake slipped.
+    pub slip_fraction: DVec2,
+    /// Stick/slip state at the end of the period.
+    pub slip: [Slip; 2],
+    /// Work done by the brakes since the start, J (≤ 0).
+    pub brake_work_j: f64,
+    /// Sum of the positive parts of the brakes' per-step work, J (0 for a passive brake).
+    pub brake_positive_work_j: f64,
+    /// Work done by the hand on the handle since the start, J.
+    pub hand_work_j: f64,
+    /// Kinetic energy of the arm, J.
+    pub kinetic_energy_j: f64,
+    /// Physics steps in which the exact stick/slip enumeration failed (should stay 0).
+    pub inexact_steps: u64,
+}
+
+/// A small deterministic normal-noise generator (splitmix64 + Box–Muller).
+#[derive(Clone, Copy, Debug)]
+struct Noise {
+    state: u64,
+}
+
+impl Noise {
+    fn next_u64(&mut self) -> u64 {
+        self.state = self.state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.state;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    fn uniform(&mut self) -> f64 {
+        ((self.next_u64() >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+    }
+    fn normal(&mut self) -> f64 {
+        let (u, v) = (self.uniform(), self.uniform());
+        (-2.0 * u.ln()).sqrt() * (core::f64::consts::TAU * v).cos()
+    }
+}
+
+/// The simulated device, stepped in lockstep: `step(command) → Sensors`.
+#[derive(Clone, Debug)]
+pub struct Simulator {
+    model: DeviceModel,
+    params: SimParams,
+    arm: Arm,
+    brakes: [Brake; 2],
+    decay: [f64; 2],
+    hand: Option<Hand>,
+    q: DVec2,
+    qd: DVec2,
+    t: f64,
+    dt: f64,
+    period: f64,
+    substeps: u32,
+    slip: [Slip; 2],
+    rad_per_count: DVec2,
+    q_meas_prev: Option<DVec2>,
+    v_meas: DVec2,
+    filter_gain: f64,
+    noise: Noise,
+    tick: u64,
+    truth: Truth,
+    sensors: Sensors,
+}
+
+fn v32(v: DVec2) -> Vec2 {
+    Vec2::new(v.x as f32, v.y as f32)
+}
+
+impl Simulator {
+    /// A simulator of `model` with parameters `params`; the hand follows the surface of
+    /// `env` (no hand in free space); the controller runs every `control_period_s`.
+    /// The handle starts at rest `start_gap_m` in front of the hand's path start.
+    pub fn new(
+        model: DeviceModel,
+        params: SimParams,
+        env: &AnyEnvironment,
+        control_period_s: f64,
+    ) -> Result<Simulator, SimError> {
+        params.validate().map_err(SimError::InvalidParameter)?;
+        if !(control_period_s > 0.0 && control_period_s <= 1.0) {
+            return Err(SimError::InvalidParameter(format!(
+                "control period {control_period_s} s is invalid: allowed 0 < T ≤ 1 s"
+            )));
+        }
+        for i in 0..2 {
+            let (lim, gain) = (model.torque_limit_n_m[i], model.gain_n_m_per_a[i]);
+            if !(lim >= 0.0 && lim.is_finite()) {
+                return Err(SimError::InvalidParameter(format!(
+                    "brakes.torque_limit[{i}] = {lim} is invalid: allowed ≥ 0 N·m"
+                )));
+            }
+            if !(gain > 0.0 && gain.is_finite()) {
+                return Err(SimError::InvalidParameter(format!(
+                    "brakes.gain[{i}] = {gain} is invalid: allowed > 0 N·m/A"
+                )));
+            }
+            if model.counts_per_rev[i] == 0 {
+                return Err(SimError::InvalidParameter(format!(
+                    "encoders.counts_per_rev[{i}] = 0 is invalid: allowed ≥ 1"
+                )));
+            }
+        }
+        let tc = params.brake.time_constant_s.unwrap_or(model.time_constant_s);
+        if !(tc >= 0.0 && tc <= 1.0) {
+            return Err(SimError::InvalidParameter(format!(
+                "brakes.time_constant_s = {tc} is invalid: allowed 0 ≤ τ ≤ 1 s"
+            )));
+        }
+        let substeps = ((params.physics_rate_hz * control_period_s).round() as u32).max(1);
+        let dt = control_period_s / f64::from(substeps);
+        let arm = Arm::new(&model.kinematics, &params.arm);
+        let brakes = [0, 1].map(|i| {
+            Brake::new(
+                model.torque_limit_n_m[i],
+                model.gain_n_m_per_a[i],
+                params.brake.gain_error,
+                params.brake.residual_torque_n_m,
+                tc,
+            )
+        });
+        let decay = [brakes[0].decay(dt), brakes[1].decay(dt)];
+        let hand = Surface::of(env).map(|s| Hand::new(params.hand.clone(), s));
+        let x0 = match &hand {
+            Some(h) => h.start(),
+            None => DVec2::new(0.06, 0.19),
+        };
+        let q = arm
+            .inverse(x0, params.elbow_sign)
+            .ok_or(SimError::Unreachable { x: x0.x, y: x0.y })?;
+        let filter_gain = if params.sensor.velocity_filter_hz > 0.0 {
+            1.0 - (-core::f64::consts::TAU * params.sensor.velocity_filter_hz * control_period_s)
+                .exp()
+        } else {
+            1.0
+        };
+        let rad_per_count = DVec2::new(
+            core::f64::consts::TAU / f64::from(model.counts_per_rev[0]),
+            core::f64::consts::TAU / f64::from(model.counts_per_rev[1]),
+        );
+        let mut sim = Simulator {
+            noise: Noise {
+                state: params.sensor.seed,
+            },
+            model,
+            params,
+            arm,
+            brakes,
+            decay,
+            hand,
+            q,
+            qd: DVec2::ZERO,
+            t: 0.0,
+            dt,
+            period: control_period_s,
+            substeps,
+            slip: [Slip::Stick; 2],
+            rad_per_count,
+            q_meas_prev: None,
+            v_meas: DVec2::ZERO,
+            filter_gain,
+            tick: 0,
+            truth: Truth::default(),
+            sensors: Sensors::default(),
+        };
+        sim.update_truth(DVec2::ZERO, DVec2::ZERO);
+        sim.measure();
+        Ok(sim)
+    }
+
+    /// The device description.
+    pub fn model(&self) -> &DeviceModel {
+        &self.model
+    }
+
+    /// The simulator parameters.
+    pub fn params(&self) -> &SimParams {
+        &self.params
+    }
+
+    /// The arm model.
+    pub fn arm(&self) -> &Arm {
+        &self.arm
+    }
+
+    /// The hand, if the environment has a surface to follow.
+    pub fn hand(&self) -> Option<&Hand> {
+        self.hand.as_ref()
+    }
+
+    /// Physics step, s.
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    /// Physics steps per control period.
+    pub fn substeps(&self) -> u32 {
+        self.substeps
+    }
+
+    /// Control period, s.
+    pub fn period(&self) -> f64 {
+        self.period
+    }
+
+    /// The latest measurement (taken at the end of the last period).
+    pub fn sensors(&self) -> Sensors {
+        self.sensors
+    }
+
+    /// The true state after the last period.
+    pub fn truth(&self) -> &Truth {
+        &self.truth
+    }
+
+    /// Apply `command` for one control period and return the measurement at its end.
+    pub fn step(&mut self, command: &BrakeCommand) -> Result<Sensors, SimError> {
+        let mag = command.magnitude();
+        self.brakes[0].command(f64::from(mag.x));
+        self.brakes[1].command(f64::from(mag.y));
+        let mut impulse = DVec2::ZERO;
+        let mut slips = DVec2::ZERO;
+        for _ in 0..self.substeps {
+            let (p, s) = self.physics_step();
+            impulse += p;
+            slips += s;
+        }
+        if !(self.q.is_finite() && self.qd.is_finite()) {
+            return Err(SimError::Diverged { t_s: self.t });
+        }
+        self.tick += 1;
+        // average brake torque over the period, and the slip fraction
+        self.update_truth(
+            impulse / self.period,
+            slips / f64::from(self.substeps),
+        );
+        self.measure();
+        Ok(self.sensors)
+    }
+
+    fn physics_step(&mut self) -> (DVec2, DVec2) {
+        let dt = self.dt;
+        let e = self.arm.eval(self.q, self.qd);
+        let fh = match &self.hand {
+            Some(h) => h.force(self.t, e.x, e.xd).force,
+            None => DVec2::ZERO,
+        };
+        let tau_h = e.jac.transpose() * fh;
+        let tau = tau_h - self.arm.damping * self.qd - e.bias;
+        let w = e.mass.inverse();
+        let v_free = self.qd + w * tau * dt;
+        for i in 0..2 {
+            self.brakes[i].advance(self.decay[i]);
+        }
+        let pmax = DVec2::new(
+            self.brakes[0].capacity * dt,
+            self.brakes[1].capacity * dt,
+        );
+        let fs = solve_with_inverse(e.mass, w, v_free, pmax, self.slip);
+        if !fs.exact {
+            self.truth.inexact_steps += 1;
+        }
+        let work = fs.impulse.dot(fs.v);
+        self.truth.brake_work_j += work;
+        if work > 0.0 {
+            self.truth.brake_positive_work_j += work;
+        }
+        self.truth.hand_work_j += tau_h.dot(fs.v) * dt;
+        self.slip = fs.slip;
+        self.qd = fs.v;
+        self.q += fs.v * dt;
+        self.t += dt;
+        let s = DVec2::new(
+            f64::from(u8::from(fs.slip[0].slipping())),
+            f64::from(u8::from(fs.slip[1].slipping())),
+        );
+        (fs.impulse, s)
+    }
+
+    fn update_truth(&mut self, brake_torque: DVec2, slip_fraction: DVec2) {
+        let e = self.arm.eval(self.q, self.qd);
+        let hs = match &self.hand {
+            Some(h) => h.force(self.t, e.x, e.xd),
+            None => Default::default(),
+        };
+        let t = &mut self.truth;
+        t.t_s = self.t;
+        t.q = self.q;
+        t.qd = self.qd;
+        t.x = e.x;
+        t.xd = e.xd;
+        t.hand_force = hs.force;
+        t.hand_reference = hs.reference;
+        t.brake_torque = brake_torque;
+        t.brake_capacity = DVec2::new(self.brakes[0].capacity, self.brakes[1].capacity);
+        t.brake_current = DVec2::new(self.brakes[0].current, self.brakes[1].current);
+        t.slip_fraction = slip_fraction;
+        t.slip = self.slip;
+        t.kinetic_energy_j = 0.5 * self.qd.dot(e.mass * self.qd);
+    }
+
+    fn measure(&mut self) {
+        let counts = (self.q / self.rad_per_count).floor();
+        let q_meas = counts * self.rad_per_count;
+        let v_raw = match self.q_meas_prev {
+            Some(p) => (q_meas - p) / self.period,
+            None => DVec2::ZERO,
+        };
+        self.q_meas_prev = Some(q_meas);
+        self.v_meas += (v_raw - self.v_meas) * self.filter_gain;
+        let sigma = self.params.sensor.force_noise_n;
+        let mut f = self.truth.hand_force;
+        if sigma > 0.0 {
+            f += DVec2::new(self.noise.normal(), self.noise.normal()) * sigma;
+        }
+        let jac: DMat2 = self.arm.eval(q_meas, DVec2::ZERO).jac;
+        let tau_h = jac.transpose() * f;
+        self.sensors = Sensors {
+            timestamp_us: (self.t * 1.0e6).round() as u64,
+            q: v32(q_meas),
+            qdot: v32(self.v_meas),
+            hand_torque: self.model.hand_torque_sensor.then(|| v32(tau_h)),
+            hand_force: self.model.hand_force_sensor.then(|| v32(f)),
+        };
+    }
+}
+
+/// The simulator behind the [`Device`] trait, for the real-time loop's `--backend sim`.
+///
+/// `write` stores the brake command; `read` advances the physics by one control period
+/// with the stored command and returns the measurement at its end (the first `read` after
+/// `activate` returns the initial measurement without advancing). Only an active device
+/// brakes: before `activate` and after `deactivate` the stored command is "released".
+#[derive(Clone, Debug)]
+pub struct SimDevice {
+    sim: Simulator,
+    configured: bool,
+    active: bool,
+    started: bool,
+    command: BrakeCommand,
+}
+
+impl SimDevice {
+    /// Wrap a simulator.
+    pub fn new(sim: Simulator) -> SimDevice {
+        SimDevice {
+            sim,
+            configured: false,
+            active: false,
+            started: false,
+            command: BrakeCommand::RELEASE,
+        }
+    }
+
+    /// The simulator (its truth, parameters, …).
+    pub fn simulator(&self) -> &Simulator {
+        &self.sim
+    }
+
+    /// Whether the device is active.
+    pub fn is_active(&self) -> bool {
+        self.active
+    }
+}
+
+impl Device for SimDevice {
+    type Error = SimError;
+
+    fn configure(&mut self) -> Result<DeviceInfo, SimError> {
+        self.configured = true;
+        let m = self.sim.model();
+        Ok(DeviceInfo {
+            protocol_version: 1,
+            brakes: 2,
+            counts_per_rev: m.counts_per_rev,
+            torque_limit: [m.torque_limit_n_m[0] as f32, m.torque_limit_n_m[1] as f32],
+        })
+    }
+
+    fn activate(&mut self) -> Result<(), SimError> {
+        if !self.configured {
+            return Err(SimError::NotActive);
+        }
+        self.active = true;
+        self.started = false;
+        Ok(())
+    }
+
+    fn read(&mut self) -> Result<Sensors, SimError> {
+        if !self.active {
+            return Err(SimError::NotActive);
+        }
+        if !self.started {
+            self.started = true;
+            return Ok(self.sim.sensors());
+        }
+        self.sim.step(&self.command)
+    }
+
+    fn write(&mut self, command: &BrakeCommand) -> Result<(), SimError> {
+        if !self.active {
+            return Err(SimError::NotActive);
+        }
+        self.command = *command;
+        Ok(())
+    }
+
+    fn deactivate(&mut self) -> Result<(), SimError> {
+        self.active = false;
+        self.command = BrakeCommand::RELEASE;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use hapbrake_core::PlaneWall;
+
+    fn sim() -> Simulator {
+        Simulator::new(
+            DeviceModel::paper(),
+            SimParams::default(),
+            &AnyEnvironment::Plane(PlaneWall::paper()),
+            0.001,
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn starts_in_front_of_the_wall() {
+        let s = sim();
+        assert!((s.truth().x - DVec2::new(0.06, 0.19)).length() < 1e-7);
+        assert_eq!(s.substeps(), 10);
+    }
+
+    #[test]
+    fn released_arm_is_moved_by_the_hand() {
+        let mut s = sim();
+        for _ in 0..300 {
+            s.step(&BrakeCommand::RELEASE).unwrap();
+        }
+        assert!(s.truth().x.y > 0.192, "{}", s.truth().x);
+        assert!(s.truth().brake_positive_work_j == 0.0);
+    }
+
+    #[test]
+    fn locked_brakes_hold_without_creep() {
+        let mut s = sim();
+        let q0 = s.truth().q;
+        let lock = BrakeCommand::new(Vec2::new(0.565, 0.565));
+        // let the brake capacity build up first (lag) while the hand force is tiny
+        for _ in 0..2000 {
+            s.step(&lock).unwrap();
+        }
+        let t = s.truth();
+        // the hand pushes 2.5 N, far below what 0.565 N·m brakes hold
+        assert!(t.hand_force.length() > 2.0, "{}", t.hand_force);
+        assert!((t.q - q0).length() < 1e-6, "crept: {}", t.q - q0);
+        assert_eq!(t.qd, DVec2::ZERO);
+        assert_eq!(t.slip, [Slip::Stick; 2]);
+    }
+
+    #[test]
+    fn one_brake_locked_the_other_shaft_moves() {
+        let mut s = sim();
+        let cmd = BrakeCommand::new(Vec2::new(0.0, 0.565));
+        for _ in 0..3000 {
+            s.step(&cmd).unwrap();
+        }
+        let t = s.truth();
+        assert_eq!(t.slip[1], Slip::Stick);
+        assert_eq!(t.qd.y, 0.0);
+        assert!(t.brake_positive_work_j == 0.0);
+        assert!(t.brake_work_j <= 0.0);
+        assert_eq!(t.inexact_steps, 0);
+    }
+
+    #[test]
+    fn device_lifecycle() {
+        let mut d = SimDevice::new(sim());
+        assert!(d.read().is_err());
+        d.configure().unwrap();
+        d.activate().unwrap();
+        let s0 = d.read().unwrap();
+        d.write(&BrakeCommand::RELEASE).unwrap();
+        let s1 = d.read().unwrap();
+        assert_eq!(s1.timestamp_us, 1000);
+        assert_eq!(s0.timestamp_us, 0);
+        d.deactivate().unwrap();
+        assert_eq!(d.write(&BrakeCommand::RELEASE), Err(SimError::NotActive));
+    }
+
+    #[test]
+    fn energy_balance_of_a_free_arm() {
+        // no brakes beyond residual drag: ΔKE = W_hand + W_brake − bearing losses
+        let mut p = SimParams::default();
+        p.arm.shaft_damping_n_m_s = [0.0, 0.0];
+        let mut s = Simulator::new(
+            DeviceModel::paper(),
+            p,
+            &AnyEnvironment::Plane(PlaneWall::paper()),
+            0.001,
+        )
+        .unwrap();
+        for _ in 0..500 {
+            s.step(&BrakeCommand::RELEASE).unwrap();
+        }
+        let t = s.truth();
+        let balance = t.hand_work_j + t.brake_work_j - t.kinetic_energy_j;
+        assert!(
+            balance.abs() < 0.02 * t.hand_work_j.abs() + 1e-7,
+            "hand {} brake {} ke {}",
+            t.hand_work_j,
+            t.brake_work_j,
+            t.kinetic_energy_j
+        );
+    }
+}
