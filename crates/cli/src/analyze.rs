@@ -122,14 +122,21 @@ pub fn run(args: AnalyzeArgs) -> Result<(), crate::CliError> {
     let stdout = std::io::stdout();
     let mut out = std::io::BufWriter::new(stdout.lock());
     for (n, line) in stdin.lock().lines().enumerate() {
-        let line = line.map_err(|e| crate::CliError::new(crate::ExitCode::Failure, format!("reading stdin line {}: {e}", n + 1)))?;
+        let line = line.map_err(|e| {
+            crate::CliError::new(
+                crate::ExitCode::Failure,
+                format!("reading stdin line {}: {e}", n + 1),
+            )
+        })?;
         if line.trim().is_empty() {
             continue;
         }
         let v = an
             .line(&line)
             .unwrap_or_else(|e| json!({ "error": format!("line {}: {e}", n + 1) }));
-        let io = |e: std::io::Error| crate::CliError::new(crate::ExitCode::Failure, format!("writing stdout: {e}"));
+        let io = |e: std::io::Error| {
+            crate::CliError::new(crate::ExitCode::Failure, format!("writing stdout: {e}"))
+        };
         writeln!(out, "{v}").map_err(io)?;
         out.flush().map_err(io)?;
     }
@@ -152,8 +159,12 @@ mod tests {
     #[test]
     fn paper_point() {
         // x = 0.06 m on the wall, moving +x (θ̇B1 < 0, θ̇B2 > 0), F_d = −y
-        let q = CoupledTendon::PAPER.brake_angles(Vec2::new(119.19f32.to_radians(), -91.78f32.to_radians()));
-        let l = format!(r#"{{"q":[{},{}],"qdot":[-1.5,0.04],"force":[0,-100]}}"#, q.x, q.y);
+        let q = CoupledTendon::PAPER
+            .brake_angles(Vec2::new(119.19f32.to_radians(), -91.78f32.to_radians()));
+        let l = format!(
+            r#"{{"q":[{},{}],"qdot":[-1.5,0.04],"force":[0,-100]}}"#,
+            q.x, q.y
+        );
         let v = an().line(&l).unwrap();
         assert_eq!(v["region"], "approximate");
         let g = v["approximation_angle_deg"].as_f64().unwrap();
@@ -167,8 +178,17 @@ mod tests {
     fn bad_lines_name_the_problem() {
         let a = an();
         assert!(a.line("{").unwrap_err().contains("bad input line"));
-        assert!(a.line(r#"{"q":[0,0],"qdot":[0,0]}"#).unwrap_err().contains("force"));
-        assert!(a.line(r#"{"q":[0,0],"qdot":[0,0],"force":[1,1],"x":1}"#).unwrap_err().contains("unknown field"));
-        assert!(a.line(r#"{"q":[0,0],"qdot":[0,0],"force":[1,1]}"#).unwrap_err().contains("singular"));
+        assert!(a
+            .line(r#"{"q":[0,0],"qdot":[0,0]}"#)
+            .unwrap_err()
+            .contains("force"));
+        assert!(a
+            .line(r#"{"q":[0,0],"qdot":[0,0],"force":[1,1],"x":1}"#)
+            .unwrap_err()
+            .contains("unknown field"));
+        assert!(a
+            .line(r#"{"q":[0,0],"qdot":[0,0],"force":[1,1]}"#)
+            .unwrap_err()
+            .contains("singular"));
     }
 }

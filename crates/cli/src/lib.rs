@@ -10,6 +10,7 @@
 
 use std::fmt;
 
+pub mod analyze;
 pub mod config;
 pub mod rt;
 pub mod run;

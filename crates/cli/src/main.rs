@@ -4,7 +4,7 @@
 //! calling `finish(module::run(args))`.
 
 use clap::{Parser, Subcommand};
-use hapbrake_cli::{finish, run, EXIT_CODES_HELP};
+use hapbrake_cli::{analyze, finish, run, EXIT_CODES_HELP};
 
 /// Control, simulate and analyse haptic devices that use electric brakes.
 #[derive(Parser)]
@@ -18,11 +18,14 @@ struct Cli {
 enum Command {
     /// Run the real-time control loop (1 kHz) on a device or the simulated arm.
     Run(run::RunArgs),
+    /// Passive-FME analysis of JSON lines on stdin (regions, reference forces, γ, torques).
+    Analyze(analyze::AnalyzeArgs),
 }
 
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     match cli.command {
         Command::Run(args) => finish(run::run(args)),
+        Command::Analyze(args) => finish(analyze::run(args)),
     }
 }

@@ -1,0 +1,79 @@
+//! `hapbrake analyze` end to end: the binary, JSON lines in and out, per DESIGN.md.
+#![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
+
+use std::io::Write;
+use std::process::{Command, Stdio};
+
+fn analyze(input: &str, extra: &[&str]) -> (Vec<serde_json::Value>, i32) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_hapbrake"))
+        .arg("analyze")
+        .args(extra)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(input.as_bytes())
+        .unwrap();
+    let out = child.wait_with_output().unwrap();
+    let lines = String::from_utf8(out.stdout)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    (lines, out.status.code().unwrap_or(-1))
+}
+
+#[test]
+fn contract_fields_and_stream_goes_on_after_bad_lines() {
+    let input = concat!(
+        r#"{"q":[10.4026,-1.9244],"qdot":[-1.5,0.04],"force":[0,-100]}"#,
+        "\n",
+        "this is not json\n",
+        r#"{"q":[10.4026,-1.9244],"qdot":[1.5,-0.04],"force":[0,-100]}"#,
+        "\n",
+        r#"{"q":[10.4026,-1.9244],"qdot":[0,0],"force":[0,-100],"hand_torque":[-0.1,0.1]}"#,
+        "\n",
+        r#"{"q":[0,0],"qdot":[0,0],"force":[0,-100]}"#,
+        "\n",
+    );
+    let (v, code) = analyze(input, &[]);
+    assert_eq!(code, 0);
+    assert_eq!(v.len(), 5);
+    let a = &v[0];
+    for key in [
+        "position",
+        "reference_forces",
+        "region",
+        "approximation_angle_deg",
+        "torque",
+        "control_force",
+    ] {
+        assert!(a.get(key).is_some(), "missing {key} in {a}");
+    }
+    for r in ["R1+", "R1-", "R2+", "R2-"] {
+        assert_eq!(a["reference_forces"][r].as_array().unwrap().len(), 2);
+    }
+    assert_eq!(a["region"], "approximate");
+    let y = a["position"][1].as_f64().unwrap();
+    assert!((y - 0.2).abs() < 1e-3);
+    assert!(v[1]["error"].as_str().unwrap().contains("line 2"));
+    // moving −x: nothing available displays the wall, all brakes released (paper, Sec. V)
+    let r = v[2]["region"].as_str().unwrap();
+    assert!(r == "none" || r == "active", "{r}");
+    assert!(v[2]["approximation_angle_deg"].is_null());
+    assert_eq!(v[2]["torque"], serde_json::json!([0.0, 0.0]));
+    // stuck with a hand torque: the sign of the hand torque decides (eq. 1b)
+    assert_ne!(v[3]["region"], "active");
+    assert!(v[4]["error"].as_str().unwrap().contains("singular"));
+}
+
+#[test]
+fn config_errors_name_the_key() {
+    let (_, code) = analyze("", &["--set", "kinematics.l1=-1"]);
+    assert_eq!(code, 2);
+}
