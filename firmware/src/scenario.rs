@@ -206,7 +206,13 @@ pub fn write_record<W: core::fmt::Write>(
     kind: ControllerKind,
     o: &TickOutput,
 ) -> core::fmt::Result {
-    write!(w, "T {} {} region={}", kind.as_str(), o.tick, o.region.as_str())?;
+    write!(
+        w,
+        "T {} {} region={}",
+        kind.as_str(),
+        o.tick,
+        o.region.as_str()
+    )?;
     for (name, v) in FIELDS.iter().zip(record_values(o)) {
         write!(w, " {}={:08x}/{:e}", name, v.to_bits(), v)?;
     }

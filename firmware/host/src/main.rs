@@ -68,7 +68,10 @@ fn compare_line(host: &str, fw: &str) -> Result<(u32, f64), String> {
         let parse = |s: &str| -> Option<(String, f32)> {
             let (name, val) = s.split_once('=')?;
             let hex = val.split('/').next()?;
-            Some((name.to_owned(), f32::from_bits(u32::from_str_radix(hex, 16).ok()?)))
+            Some((
+                name.to_owned(),
+                f32::from_bits(u32::from_str_radix(hex, 16).ok()?),
+            ))
         };
         let (Some((na, va)), Some((nb, vb))) = (parse(a), parse(b)) else {
             return Err(format!("'{a}' vs '{b}':\n  host {host}\n  fw   {fw}"));

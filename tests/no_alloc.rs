@@ -1,0 +1,167 @@
+//! The control loop allocates nothing: a counting `#[global_allocator]` around thousands
+//! of ticks of `Controller::step` (every controller kind, both kinematic models, changing
+//! encoder-quantised sensor data from the firmware's wall-following scenario) and around
+//! the simulator device's `read`/`write`.
+//!
+//! The count is per thread (the test harness runs tests on several threads) and only
+//! while armed, so the setup — building controllers, the simulator, the sample buffers —
+//! may allocate; the loop may not.
+
+// A global allocator is `unsafe impl` by definition; this file has no other unsafe code.
+#![allow(unsafe_code)]
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::hint::black_box;
+
+use hapbrake_core::{
+    AnyEnvironment, AnyKinematics, Controller, ControllerConfig, ControllerKind, CoupledTendon,
+    Device, PlaneWall, Sensors, TwoLink,
+};
+
+#[path = "../firmware/src/scenario.rs"]
+#[allow(dead_code)]
+mod scenario;
+
+struct Counting;
+
+thread_local! {
+    static ARMED: Cell<bool> = const { Cell::new(false) };
+    static COUNT: Cell<u64> = const { Cell::new(0) };
+}
+
+fn note() {
+    // `try_with`: during thread teardown the locals may be gone; nothing is counted then.
+    let armed = ARMED.try_with(Cell::get).unwrap_or(false);
+    if armed {
+        let _ = COUNT.try_with(|c| c.set(c.get() + 1));
+    }
+}
+
+// SAFETY: every method forwards to `System` unchanged; the counting touches only
+// const-initialised thread-locals without destructors, which never allocate.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        note();
+        // SAFETY: forwarded with the caller's guarantees.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        note();
+        // SAFETY: forwarded with the caller's guarantees.
+        unsafe { System.alloc_zeroed(layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        note();
+        // SAFETY: forwarded with the caller's guarantees.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: forwarded with the caller's guarantees.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// Allocations made by `f` on this thread.
+fn allocations<R>(f: impl FnOnce() -> R) -> (R, u64) {
+    COUNT.with(|c| c.set(0));
+    ARMED.with(|a| a.set(true));
+    let r = f();
+    ARMED.with(|a| a.set(false));
+    (r, COUNT.with(Cell::get))
+}
+
+#[test]
+fn counting_allocator_sees_allocations() {
+    // Guards the other tests against passing vacuously.
+    let (v, n) = allocations(|| black_box(Vec::<u8>::with_capacity(16)));
+    drop(v);
+    assert!(n >= 1, "the counting allocator saw no allocation");
+}
+
+#[test]
+fn controller_step_never_allocates() {
+    let samples: Vec<Sensors> = (0..scenario::TICKS).map(scenario::sensors).collect();
+    for kind in scenario::KINDS {
+        let mut c = scenario::controller(kind);
+        let ((), n) = allocations(|| {
+            for s in &samples {
+                black_box(c.step(black_box(s)));
+            }
+        });
+        assert_eq!(n, 0, "{} controller allocated {n} times", kind.as_str());
+    }
+}
+
+#[test]
+fn controller_step_never_allocates_with_runtime_chosen_models() {
+    // The CLI's path: kinematics and environment picked at run time.
+    let samples: Vec<Sensors> = (0..scenario::TICKS).map(scenario::sensors).collect();
+    let models = [
+        AnyKinematics::CoupledTendon(CoupledTendon::PAPER),
+        AnyKinematics::TwoLink(TwoLink::new(0.15, 0.15)),
+    ];
+    for kin in models {
+        for kind in scenario::KINDS {
+            let cfg = ControllerConfig {
+                kind,
+                ..ControllerConfig::PAPER
+            };
+            let env = AnyEnvironment::Plane(PlaneWall::paper());
+            let mut c = Controller::new(kin, env, cfg).expect("PAPER config is valid");
+            let ((), n) = allocations(|| {
+                for s in &samples {
+                    black_box(c.step(black_box(s)));
+                }
+                // Faults (non-finite sensors) take the release path: no allocation either.
+                let bad = Sensors {
+                    q: hapbrake_core::Vec2::new(f32::NAN, 0.0),
+                    ..samples[0]
+                };
+                black_box(c.step(black_box(&bad)));
+            });
+            assert_eq!(n, 0, "{kin:?} {} allocated {n} times", kind.as_str());
+        }
+    }
+}
+
+#[test]
+fn sim_device_read_step_write_never_allocates() {
+    use hapbrake_sim::{DeviceModel, SimDevice, SimParams, Simulator};
+    let env = AnyEnvironment::Plane(PlaneWall::paper());
+    let sim = Simulator::new(DeviceModel::paper(), SimParams::default(), &env, 0.001)
+        .expect("paper simulator");
+    let mut dev = SimDevice::new(sim);
+    dev.configure().expect("configure");
+    dev.activate().expect("activate");
+    let mut c = Controller::new(
+        CoupledTendon::PAPER,
+        PlaneWall::paper(),
+        ControllerConfig {
+            kind: ControllerKind::Indirect,
+            ..ControllerConfig::PAPER
+        },
+    )
+    .expect("PAPER config is valid");
+    let (ticks, n) = allocations(|| {
+        let mut ticks = 0u32;
+        for _ in 0..3000 {
+            let Ok(s) = dev.read() else { break };
+            let out = c.step(&s);
+            if dev.write(&out.command).is_err() {
+                break;
+            }
+            ticks += 1;
+        }
+        ticks
+    });
+    dev.deactivate().expect("deactivate");
+    assert_eq!(ticks, 3000, "the simulated loop stopped early");
+    assert_eq!(
+        n, 0,
+        "read → step → write allocated {n} times in {ticks} ticks"
+    );
+}
