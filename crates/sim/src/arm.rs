@@ -160,7 +160,7 @@ impl Arm {
     pub fn inverse(&self, x: DVec2, elbow_sign: f64) -> Option<DVec2> {
         let (l1, l2) = (self.l.x, self.l.y);
         let c2 = (x.length_squared() - l1 * l1 - l2 * l2) / (2.0 * l1 * l2);
-        if !(c2.abs() < 1.0) {
+        if c2.is_nan() || c2.abs() >= 1.0 {
             return None;
         }
         let t2 = elbow_sign.signum() * c2.acos();

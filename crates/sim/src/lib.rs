@@ -7,7 +7,9 @@ pub mod arm;
 pub mod brake;
 pub mod hand;
 pub mod params;
+pub mod scenario;
 pub mod sim;
 
 pub use params::{ArmParams, BrakeParams, HandParams, SensorParams, SimParams};
 pub use sim::{DeviceModel, SimDevice, SimError, Simulator, Truth};
+pub use scenario::{Metrics, Record, RunOutput, Scenario, ScenarioName, PRESET_DELTA_E_ND};

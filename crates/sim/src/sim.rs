@@ -239,7 +239,7 @@ impl Simulator {
             }
         }
         let tc = params.brake.time_constant_s.unwrap_or(model.time_constant_s);
-        if !(tc >= 0.0 && tc <= 1.0) {
+        if !(0.0..=1.0).contains(&tc) {
             return Err(SimError::InvalidParameter(format!(
                 "brakes.time_constant_s = {tc} is invalid: allowed 0 ≤ τ ≤ 1 s"
             )));

@@ -1,0 +1,812 @@
+//! Named scenarios (presets over the parameters), the closed loop, per-tick records and
+//! the metrics of a run.
+//!
+//! | name | what | paper |
+//! |---|---|---|
+//! | `sdof-spring` | the SDOF brake interface on a 10⁷ N/m spring at T = 0.01 s, velocity imposed | Fig. 4, 5 |
+//! | `wall-following` | the coupled tendon device following the plane wall y = 0.2 m in +x from x = 0.06 to 0.18 m | Fig. 11–14 |
+//! | `tilted-wall` | the same task on a plane wall tilted by 15° (rising with x) | — |
+//! | `curved-wall` | the same task under a solid disc (r = 0.1 m, centre (0.12, 0.30) m): the normal turns by 74° along the path | — |
+//!
+//! A run is: `Simulator` (physics at 10 kHz) ↔ `hapbrake_core::Controller` (1 kHz, VE at
+//! `ve_rate_hz`) in lockstep. Each control tick gives one [`Record`]; [`Metrics`] are
+//! accumulated on line, so a metrics-only run ([`Scenario::run_metrics`], used by sweeps)
+//! allocates nothing per tick.
+//!
+//! ## ΔE_nd and its scaling
+//!
+//! Eq. 16 sets `α f_vec_n = ΔE_nd / (v_n T)`: the normal force the indirect controller
+//! leaves during a pullback is inversely proportional to the normal velocity, and ΔE_nd is
+//! an energy per tick — it depends on T, on the speeds of the hand and on how hard the
+//! device pushes back, i.e. on the device. The paper chose −0.001 N·m "experimentally"
+//! for its device; [`PRESET_DELTA_E_ND`] is the value found for the simulated device by
+//! a sweep (see docs/reproduction.md).
+
+use std::time::Instant;
+
+use glam::DVec2;
+use hapbrake_core::fme::Region;
+use hapbrake_core::sdof::Sdof;
+use hapbrake_core::{
+    AnyEnvironment, CircleWall, Controller, ControllerConfig, ControllerKind, PlaneWall, Vec2,
+};
+use serde::Serialize;
+
+use crate::hand::Surface;
+use crate::params::SimParams;
+use crate::sim::{DeviceModel, SimError, Simulator};
+
+/// ΔE_nd of the indirect-control presets, J. See the module doc and docs/reproduction.md.
+pub const PRESET_DELTA_E_ND: f32 = -0.001;
+
+/// The scenarios.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum ScenarioName {
+    /// Fig. 4/5: the SDOF brake interface on a spring.
+    SdofSpring,
+    /// Fig. 11–14: the paper's plane wall.
+    WallFollowing,
+    /// A plane wall tilted by 15°.
+    TiltedWall,
+    /// The underside of a solid disc.
+    CurvedWall,
+}
+
+impl ScenarioName {
+    /// All scenarios.
+    pub const ALL: [ScenarioName; 4] = [
+        ScenarioName::SdofSpring,
+        ScenarioName::WallFollowing,
+        ScenarioName::TiltedWall,
+        ScenarioName::CurvedWall,
+    ];
+
+    /// The scenario's name on the command line.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            ScenarioName::SdofSpring => "sdof-spring",
+            ScenarioName::WallFollowing => "wall-following",
+            ScenarioName::TiltedWall => "tilted-wall",
+            ScenarioName::CurvedWall => "curved-wall",
+        }
+    }
+}
+
+impl std::str::FromStr for ScenarioName {
+    type Err = SimError;
+    fn from_str(s: &str) -> Result<Self, SimError> {
+        ScenarioName::ALL
+            .into_iter()
+            .find(|n| n.as_str() == s)
+            .ok_or_else(|| {
+                SimError::InvalidParameter(format!(
+                    "unknown scenario {s:?}: expected one of sdof-spring, wall-following, \
+                     tilted-wall, curved-wall"
+                ))
+            })
+    }
+}
+
+/// Parameters of the `sdof-spring` scenario (Fig. 5).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct SdofParams {
+    /// Spring constant k_s, N/m (paper 10⁷).
+    pub stiffness_n_m: f64,
+    /// Sample period T, s (paper 0.01).
+    pub period_s: f64,
+    /// Amplitude of the imposed velocity `v = V cos(2π t / P)`, m/s (default 0.001).
+    pub velocity_m_s: f64,
+    /// Period P of the imposed velocity, s (default 2: compression, restoration, and a
+    /// second half-cycle out of the spring).
+    pub cycle_s: f64,
+}
+
+impl Default for SdofParams {
+    fn default() -> Self {
+        SdofParams {
+            stiffness_n_m: 1.0e7,
+            period_s: 0.01,
+            velocity_m_s: 0.001,
+            cycle_s: 2.0,
+        }
+    }
+}
+
+/// A fully specified run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Scenario {
+    /// Which scenario.
+    pub name: ScenarioName,
+    /// The device.
+    pub model: DeviceModel,
+    /// The controller (kind, T, VE divider, ΔE_nd, limits).
+    pub controller: ControllerConfig,
+    /// The virtual environment.
+    pub environment: AnyEnvironment,
+    /// Simulator parameters.
+    pub sim: SimParams,
+    /// Simulated duration, s.
+    pub duration_s: f64,
+    /// The SDOF scenario's parameters (unused by the others).
+    pub sdof: SdofParams,
+}
+
+/// The VE divider for a VE rate at a control period, or an error naming the rate.
+pub fn ve_divider(period_s: f64, ve_rate_hz: f64) -> Result<u32, SimError> {
+    let d = 1.0 / (period_s * ve_rate_hz);
+    let r = d.round();
+    let ok = ve_rate_hz > 0.0 && r >= 1.0 && (d - r).abs() <= 1e-6 * r && r <= 1.0e6;
+    if !ok {
+        return Err(SimError::InvalidParameter(format!(
+            "ve rate {ve_rate_hz} Hz is invalid: allowed a rate that divides the control \
+             rate {} Hz",
+            1.0 / period_s
+        )));
+    }
+    Ok(r as u32)
+}
+
+impl Scenario {
+    /// The preset `name` with controller `kind` and the VE at `ve_rate_hz`.
+    pub fn preset(
+        name: ScenarioName,
+        kind: ControllerKind,
+        ve_rate_hz: f64,
+    ) -> Result<Scenario, SimError> {
+        let mut controller = ControllerConfig::PAPER;
+        controller.kind = kind;
+        controller.delta_e_nd = PRESET_DELTA_E_ND;
+        let mut s = Scenario {
+            name,
+            model: DeviceModel::paper(),
+            controller,
+            environment: AnyEnvironment::Plane(PlaneWall::paper()),
+            sim: SimParams::default(),
+            duration_s: 10.0,
+            sdof: SdofParams::default(),
+        };
+        s.apply_preset();
+        s.set_ve_rate(ve_rate_hz)?;
+        Ok(s)
+    }
+
+    /// Apply the scenario's environment and path to this (possibly user-configured)
+    /// scenario: what makes `tilted-wall` tilted. `wall-following` keeps the configured
+    /// environment; `sdof-spring` only sets its duration.
+    pub fn apply_preset(&mut self) {
+        let k = self.environment_stiffness();
+        match self.name {
+            ScenarioName::SdofSpring => {
+                self.duration_s = self.sdof.cycle_s;
+            }
+            ScenarioName::WallFollowing => {}
+            ScenarioName::TiltedWall => {
+                let tilt = 15f32.to_radians();
+                self.environment = AnyEnvironment::Plane(PlaneWall::new(
+                    Vec2::new(0.06, 0.185),
+                    Vec2::new(-tilt.sin(), tilt.cos()),
+                    k,
+                    0.0,
+                ));
+                self.sim.hand.path_start_m = 0.0;
+            }
+            ScenarioName::CurvedWall => {
+                let (c, r) = (DVec2::new(0.12, 0.30), 0.1);
+                self.environment = AnyEnvironment::Circle(CircleWall {
+                    center: Vec2::new(c.x as f32, c.y as f32),
+                    radius: r as f32,
+                    inside_solid: true,
+                    stiffness: k,
+                    damping: 0.0,
+                });
+                // from x = 0.06 to x = 0.18 along the arc: φ from −126.9° to −53.1°
+                let half = (0.6f64).asin(); // angle from the bottom to x = 0.12 ± 0.06
+                self.sim.hand.path_start_m = -half * r;
+                self.sim.hand.path_length_m = 2.0 * half * r;
+            }
+        }
+    }
+
+    fn environment_stiffness(&self) -> f32 {
+        match self.environment {
+            AnyEnvironment::Plane(w) => w.stiffness,
+            AnyEnvironment::Circle(c) => c.stiffness,
+            AnyEnvironment::Free => 1.0e7,
+        }
+    }
+
+    /// Set the VE rate (Hz); it must divide the control rate.
+    pub fn set_ve_rate(&mut self, ve_rate_hz: f64) -> Result<(), SimError> {
+        self.controller.ve_divider = ve_divider(f64::from(self.controller.period_s), ve_rate_hz)?;
+        Ok(())
+    }
+
+    /// The VE rate, Hz.
+    pub fn ve_rate_hz(&self) -> f64 {
+        1.0 / (f64::from(self.controller.period_s) * f64::from(self.controller.ve_divider))
+    }
+
+    /// Run and keep every tick's record.
+    pub fn run(&self) -> Result<RunOutput, SimError> {
+        let mut records = Vec::new();
+        let metrics = self.run_with(|r| records.push(*r))?;
+        Ok(RunOutput { records, metrics })
+    }
+
+    /// Run and keep only the metrics.
+    pub fn run_metrics(&self) -> Result<Metrics, SimError> {
+        self.run_with(|_| {})
+    }
+
+    /// Run, handing each tick's record to `sink`.
+    pub fn run_with(&self, sink: impl FnMut(&Record)) -> Result<Metrics, SimError> {
+        if !(self.duration_s > 0.0 && self.duration_s <= 3600.0) {
+            return Err(SimError::InvalidParameter(format!(
+                "duration {} s is invalid: allowed 0 < duration ≤ 3600 s",
+                self.duration_s
+            )));
+        }
+        match self.name {
+            ScenarioName::SdofSpring => self.run_sdof(sink),
+            _ => self.run_wall(sink),
+        }
+    }
+
+    fn run_wall(&self, mut sink: impl FnMut(&Record)) -> Result<Metrics, SimError> {
+        let start = Instant::now();
+        let mut model = self.model;
+        if self.controller.kind == ControllerKind::Direct {
+            // the direct controller needs the hand force; a simulated sensor is free
+            model.hand_force_sensor = true;
+        }
+        let period = f64::from(self.controller.period_s);
+        let mut ctrl = Controller::new(model.kinematics, self.environment, self.controller)
+            .map_err(|e| SimError::InvalidParameter(e.to_string()))?;
+        let mut sim = Simulator::new(model, self.sim.clone(), &self.environment, period)?;
+        let surface = Surface::of(&self.environment);
+        let (path_start, path_len, t_end) = match sim.hand() {
+            Some(h) => (h.p.path_start_m, h.p.path_length_m, h.t_end),
+            None => (0.0, 0.0, f64::INFINITY),
+        };
+        let ticks = (self.duration_s / period).round() as u64;
+        let mut acc = Acc::new(self, path_start, path_len, t_end);
+        let mut sensors = sim.sensors();
+        for k in 0..ticks {
+            let t = k as f64 * period;
+            let meas = sensors;
+            let out = ctrl.step(&meas);
+            let before = *sim.truth();
+            sensors = sim.step(&out.command)?;
+            let after = sim.truth();
+            let (arc, pen, vn) = match &surface {
+                Some(s) => {
+                    let (arc, depth) = s.project(before.x);
+                    let n = s.frame(arc).normal;
+                    (arc, depth, before.xd.dot(n))
+                }
+                None => (0.0, f64::NEG_INFINITY, 0.0),
+            };
+            let r = Record {
+                t,
+                x: out.position.x.into(),
+                y: out.position.y.into(),
+                vx: out.velocity.x.into(),
+                vy: out.velocity.y.into(),
+                q1: meas.q.x.into(),
+                q2: meas.q.y.into(),
+                qdot1: meas.qdot.x.into(),
+                qdot2: meas.qdot.y.into(),
+                fve_x: out.f_ve.x.into(),
+                fve_y: out.f_ve.y.into(),
+                fvec_x: out.f_vec.x.into(),
+                fvec_y: out.f_vec.y.into(),
+                alpha: out.alpha.into(),
+                energy: out.energy.into(),
+                energy_n: out.energy_n.into(),
+                tau1: after.brake_torque.x,
+                tau2: after.brake_torque.y,
+                fh_x: before.hand_force.x,
+                fh_y: before.hand_force.y,
+                region: out.region,
+                gamma_deg: out.gamma.map_or(f64::NAN, |g| f64::from(g).to_degrees()),
+                contact: pen > 0.0,
+                ve_contact: out.contact.in_contact,
+                true_x: before.x.x,
+                true_y: before.x.y,
+                penetration_m: pen.max(0.0),
+                depth_m: pen,
+                normal_velocity_m_s: vn,
+                arc_m: arc,
+                tau_vec1: out.tau_vec.x.into(),
+                tau_vec2: out.tau_vec.y.into(),
+                tau_alpha1: out.tau_alpha.x.into(),
+                tau_alpha2: out.tau_alpha.y.into(),
+                tau_cmd1: out.tau_cmd.x.into(),
+                tau_cmd2: out.tau_cmd.y.into(),
+                slip1: after.slip_fraction.x,
+                slip2: after.slip_fraction.y,
+                qdot_true1: before.qd.x,
+                qdot_true2: before.qd.y,
+                ref_x: before.hand_reference.x,
+                ref_y: before.hand_reference.y,
+                brake_work_j: after.brake_work_j,
+                fault: out.fault.is_some(),
+            };
+            acc.add(&r);
+            sink(&r);
+        }
+        let truth = sim.truth();
+        Ok(acc.finish(
+            self,
+            truth.brake_work_j,
+            truth.brake_positive_work_j,
+            truth.hand_work_j,
+            truth.inexact_steps,
+            start.elapsed().as_secs_f64(),
+        ))
+    }
+
+    fn run_sdof(&self, mut sink: impl FnMut(&Record)) -> Result<Metrics, SimError> {
+        let start = Instant::now();
+        let p = self.sdof;
+        if !(p.period_s > 0.0 && p.cycle_s > 0.0 && p.stiffness_n_m > 0.0) {
+            return Err(SimError::InvalidParameter(format!(
+                "sdof parameters {p:?} are invalid: allowed positive period, cycle and \
+                 stiffness"
+            )));
+        }
+        let mut sdof = Sdof::new(p.stiffness_n_m as f32, p.period_s as f32);
+        let ticks = (self.duration_s / p.period_s).round() as u64;
+        let mut m = Metrics::empty(self);
+        let (mut min_box, mut min_ve, mut last_box, mut last_ve) =
+            (f64::INFINITY, f64::INFINITY, 0.0, 0.0);
+        let mut max_x: f64 = 0.0;
+        for k in 1..=ticks {
+            let t = k as f64 * p.period_s;
+            let v = p.velocity_m_s * (core::f64::consts::TAU * (t - p.period_s) / p.cycle_s).cos();
+            let o = sdof.step(v as f32);
+            let (eb, ev) = (f64::from(o.energy_box), f64::from(o.energy_ve));
+            min_box = min_box.min(eb);
+            min_ve = min_ve.min(ev);
+            (last_box, last_ve) = (eb, ev);
+            max_x = max_x.max(f64::from(o.x));
+            let r = Record {
+                t,
+                x: o.x.into(),
+                vx: v,
+                fve_x: o.f_ve.into(),
+                fvec_x: o.f_vec.into(),
+                energy: eb,
+                energy_n: ev,
+                contact: o.x > 0.0,
+                ve_contact: o.x > 0.0,
+                true_x: o.x.into(),
+                penetration_m: f64::from(o.x).max(0.0),
+                alpha: 1.0,
+                ..Record::default()
+            };
+            sink(&r);
+        }
+        m.min_energy = min_box;
+        m.min_energy_n = min_ve;
+        m.final_energy = last_box;
+        m.final_energy_n = last_ve;
+        m.max_penetration_m = max_x;
+        m.ticks = ticks;
+        m.wall_time_s = start.elapsed().as_secs_f64();
+        Ok(m)
+    }
+}
+
+
+/// A run's records and metrics.
+#[derive(Clone, Debug)]
+pub struct RunOutput {
+    /// One record per control tick.
+    pub records: Vec<Record>,
+    /// The summary.
+    pub metrics: Metrics,
+}
+
+/// One control tick of a run.
+///
+/// The first columns are the CSV contract of DESIGN.md: `x, y, vx, vy, q, qdot` are what
+/// the controller measured, `fvec` is F'_vec (after α, before the torque limit), `tau` the
+/// brake torques actually acting during the tick (averaged over its physics steps),
+/// `contact` the *true* handle being inside the wall. For `sdof-spring` the columns mean:
+/// `x` the spring deflection, `vx` the imposed velocity, `fve_x` f_ve, `fvec_x` f_vec,
+/// `energy` the box area's (brake's) energy and `energy_n` the VE's energy.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct Record {
+    /// Time of the tick, s.
+    pub t: f64,
+    /// Measured handle x, m.
+    pub x: f64,
+    /// Measured handle y, m.
+    pub y: f64,
+    /// Measured handle velocity x, m/s.
+    pub vx: f64,
+    /// Measured handle velocity y, m/s.
+    pub vy: f64,
+    /// Measured brake-shaft angle 1, rad.
+    pub q1: f64,
+    /// Measured brake-shaft angle 2, rad.
+    pub q2: f64,
+    /// Measured brake-shaft velocity 1, rad/s.
+    pub qdot1: f64,
+    /// Measured brake-shaft velocity 2 (θ̇B2), rad/s.
+    pub qdot2: f64,
+    /// Held F_ve x, N.
+    pub fve_x: f64,
+    /// Held F_ve y, N.
+    pub fve_y: f64,
+    /// F'_vec x, N.
+    pub fvec_x: f64,
+    /// F'_vec y, N.
+    pub fvec_y: f64,
+    /// α.
+    pub alpha: f64,
+    /// E (eq. 11), J.
+    pub energy: f64,
+    /// E_n (eq. 14), J.
+    pub energy_n: f64,
+    /// Brake torque acting on shaft 1, N·m.
+    pub tau1: f64,
+    /// Brake torque acting on shaft 2, N·m.
+    pub tau2: f64,
+    /// True hand force x, N.
+    pub fh_x: f64,
+    /// True hand force y, N.
+    pub fh_y: f64,
+    /// FME region.
+    #[serde(serialize_with = "ser_region")]
+    pub region: Region,
+    /// γ, degrees (NaN when undefined).
+    pub gamma_deg: f64,
+    /// True handle inside the wall.
+    pub contact: bool,
+    /// The controller's held VE sample says contact.
+    pub ve_contact: bool,
+    /// True handle x, m.
+    pub true_x: f64,
+    /// True handle y, m.
+    pub true_y: f64,
+    /// True penetration, m (0 outside).
+    pub penetration_m: f64,
+    /// Signed depth of the true handle behind the wall surface, m (negative in free space).
+    pub depth_m: f64,
+    /// True handle velocity along the wall normal (into the wall positive), m/s.
+    pub normal_velocity_m_s: f64,
+    /// Arc-length position of the true handle along the wall, m.
+    pub arc_m: f64,
+    /// τ_vec 1 (force approximation, before α and limit), N·m.
+    pub tau_vec1: f64,
+    /// τ_vec 2, N·m.
+    pub tau_vec2: f64,
+    /// τ'_vec 1 = α τ_vec 1 (before the limit), N·m.
+    pub tau_alpha1: f64,
+    /// τ'_vec 2, N·m.
+    pub tau_alpha2: f64,
+    /// Commanded torque 1 (after the limit), N·m.
+    pub tau_cmd1: f64,
+    /// Commanded torque 2, N·m.
+    pub tau_cmd2: f64,
+    /// Fraction of the tick brake 1 slipped.
+    pub slip1: f64,
+    /// Fraction of the tick brake 2 slipped.
+    pub slip2: f64,
+    /// True brake-shaft velocity 1, rad/s.
+    pub qdot_true1: f64,
+    /// True brake-shaft velocity 2, rad/s.
+    pub qdot_true2: f64,
+    /// Hand reference x, m.
+    pub ref_x: f64,
+    /// Hand reference y, m.
+    pub ref_y: f64,
+    /// Cumulative brake work, J (≤ 0).
+    pub brake_work_j: f64,
+    /// The controller reported a fault this tick.
+    pub fault: bool,
+}
+
+fn ser_region<S: serde::Serializer>(r: &Region, s: S) -> Result<S::Ok, S::Error> {
+    s.serialize_str(r.as_str())
+}
+
+/// The CSV header (the contract columns first).
+pub const CSV_COLUMNS: &str = "t,x,y,vx,vy,q1,q2,qdot1,qdot2,fve_x,fve_y,fvec_x,fvec_y,alpha,\
+energy,energy_n,tau1,tau2,fh_x,fh_y,region,gamma_deg,contact,ve_contact,true_x,true_y,\
+penetration_m,depth_m,normal_velocity_m_s,arc_m,tau_vec1,tau_vec2,tau_alpha1,tau_alpha2,tau_cmd1,\
+tau_cmd2,slip1,slip2,qdot_true1,qdot_true2,ref_x,ref_y,brake_work_j,fault";
+
+/// Write records as CSV (header [`CSV_COLUMNS`]; an undefined γ is an empty field).
+pub fn write_csv<W: std::io::Write>(mut w: W, records: &[Record]) -> std::io::Result<()> {
+    writeln!(w, "{CSV_COLUMNS}")?;
+    for r in records {
+        let g = if r.gamma_deg.is_finite() {
+            format!("{}", r.gamma_deg)
+        } else {
+            String::new()
+        };
+        writeln!(
+            w,
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            r.t, r.x, r.y, r.vx, r.vy, r.q1, r.q2, r.qdot1, r.qdot2, r.fve_x, r.fve_y,
+            r.fvec_x, r.fvec_y, r.alpha, r.energy, r.energy_n, r.tau1, r.tau2, r.fh_x, r.fh_y,
+            r.region.as_str(), g, u8::from(r.contact), u8::from(r.ve_contact), r.true_x,
+            r.true_y, r.penetration_m, r.depth_m, r.normal_velocity_m_s, r.arc_m, r.tau_vec1, r.tau_vec2,
+            r.tau_alpha1, r.tau_alpha2, r.tau_cmd1, r.tau_cmd2, r.slip1, r.slip2,
+            r.qdot_true1, r.qdot_true2, r.ref_x, r.ref_y, r.brake_work_j, u8::from(r.fault)
+        )?;
+    }
+    Ok(())
+}
+
+/// The summary of a run (the `--json` of `hapbrake sim`).
+///
+/// "In contact" means the true handle is inside the wall. Statistics over contact are
+/// taken after the first contact; `null` (None) where there was no such tick.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Metrics {
+    /// Scenario name.
+    pub scenario: &'static str,
+    /// Controller kind.
+    pub controller: &'static str,
+    /// VE update rate, Hz.
+    pub ve_rate_hz: f64,
+    /// Simulated duration, s.
+    pub duration_s: f64,
+    /// ΔE_nd, J.
+    pub delta_e_nd: f64,
+    /// Control ticks.
+    pub ticks: u64,
+    /// Time of the first contact, s.
+    pub first_contact_s: Option<f64>,
+    /// Contact → no-contact transitions of the true handle after the first contact.
+    pub separations: u64,
+    /// Separations after which the handle left the wall by more than 0.1 mm.
+    pub separations_over_0_1mm: u64,
+    /// Fraction of the ticks after the first contact spent in contact.
+    pub contact_fraction: Option<f64>,
+    /// min E, J (sdof-spring: the box area's energy).
+    pub min_energy: f64,
+    /// min E_n, J (sdof-spring: the VE's energy).
+    pub min_energy_n: f64,
+    /// Final E, J.
+    pub final_energy: f64,
+    /// Final E_n, J.
+    pub final_energy_n: f64,
+    /// Mean penetration while in contact, m.
+    pub mean_penetration_m: Option<f64>,
+    /// Max penetration, m.
+    pub max_penetration_m: f64,
+    /// RMS of the normal velocity while in contact, m/s.
+    pub rms_normal_velocity_m_s: Option<f64>,
+    /// Mean |F_hx| from the first contact to the end of the hand's path, N.
+    pub mean_abs_fh_x_n: Option<f64>,
+    /// Mean |F_h · t| (tangential to the wall) over the same ticks, N.
+    pub mean_abs_fh_t_n: Option<f64>,
+    /// Min α while the controller sees contact.
+    pub alpha_min: Option<f64>,
+    /// Mean α while the controller sees contact.
+    pub alpha_mean: Option<f64>,
+    /// Fraction of the contact time brake 2 slips.
+    pub brake2_slip_fraction: Option<f64>,
+    /// Mean γ in contact over the first 10 % of the path, degrees.
+    pub gamma_start_deg: Option<f64>,
+    /// Mean γ in contact over the last 10 % of the path, degrees.
+    pub gamma_end_deg: Option<f64>,
+    /// Arc length reached by the handle along the path (fraction of the path).
+    pub path_progress: Option<f64>,
+    /// Total brake work, J (≤ 0: brakes dissipate).
+    pub brake_work_j: f64,
+    /// Positive brake work, J (0 for passive brakes).
+    pub brake_positive_work_j: f64,
+    /// Work of the hand on the handle, J.
+    pub hand_work_j: f64,
+    /// Ticks in which the controller reported a fault.
+    pub faults: u64,
+    /// Physics steps where the exact stick–slip solve fell back to iteration.
+    pub inexact_steps: u64,
+    /// Wall-clock time of the run, s.
+    pub wall_time_s: f64,
+}
+
+impl Metrics {
+    fn empty(s: &Scenario) -> Metrics {
+        Metrics {
+            scenario: s.name.as_str(),
+            controller: s.controller.kind.as_str(),
+            ve_rate_hz: s.ve_rate_hz(),
+            duration_s: s.duration_s,
+            delta_e_nd: f64::from(s.controller.delta_e_nd),
+            ticks: 0,
+            first_contact_s: None,
+            separations: 0,
+            separations_over_0_1mm: 0,
+            contact_fraction: None,
+            min_energy: 0.0,
+            min_energy_n: 0.0,
+            final_energy: 0.0,
+            final_energy_n: 0.0,
+            mean_penetration_m: None,
+            max_penetration_m: 0.0,
+            rms_normal_velocity_m_s: None,
+            mean_abs_fh_x_n: None,
+            mean_abs_fh_t_n: None,
+            alpha_min: None,
+            alpha_mean: None,
+            brake2_slip_fraction: None,
+            gamma_start_deg: None,
+            gamma_end_deg: None,
+            path_progress: None,
+            brake_work_j: 0.0,
+            brake_positive_work_j: 0.0,
+            hand_work_j: 0.0,
+            faults: 0,
+            inexact_steps: 0,
+            wall_time_s: 0.0,
+        }
+    }
+}
+
+#[derive(Default)]
+struct Mean {
+    sum: f64,
+    n: u64,
+}
+
+impl Mean {
+    fn add(&mut self, x: f64) {
+        self.sum += x;
+        self.n += 1;
+    }
+    fn get(&self) -> Option<f64> {
+        (self.n > 0).then(|| self.sum / self.n as f64)
+    }
+}
+
+struct Acc {
+    m: Metrics,
+    tangent: Option<Surface>,
+    path_start: f64,
+    path_len: f64,
+    t_end: f64,
+    first: bool,
+    prev_contact: bool,
+    ticks_after: u64,
+    contact_ticks: u64,
+    pending_sep: bool,
+    pen: Mean,
+    vn2: Mean,
+    fhx: Mean,
+    fht: Mean,
+    alpha: Mean,
+    slip2: Mean,
+    g_start: Mean,
+    g_end: Mean,
+    max_arc: f64,
+}
+
+impl Acc {
+    fn new(s: &Scenario, path_start: f64, path_len: f64, t_end: f64) -> Acc {
+        let mut m = Metrics::empty(s);
+        m.min_energy = f64::INFINITY;
+        m.min_energy_n = f64::INFINITY;
+        Acc {
+            m,
+            tangent: Surface::of(&s.environment),
+            path_start,
+            path_len,
+            t_end,
+            first: false,
+            prev_contact: false,
+            ticks_after: 0,
+            contact_ticks: 0,
+            pending_sep: false,
+            pen: Mean::default(),
+            vn2: Mean::default(),
+            fhx: Mean::default(),
+            fht: Mean::default(),
+            alpha: Mean::default(),
+            slip2: Mean::default(),
+            g_start: Mean::default(),
+            g_end: Mean::default(),
+            max_arc: f64::NEG_INFINITY,
+        }
+    }
+
+    fn add(&mut self, r: &Record) {
+        let m = &mut self.m;
+        m.ticks += 1;
+        m.min_energy = m.min_energy.min(r.energy);
+        m.min_energy_n = m.min_energy_n.min(r.energy_n);
+        m.final_energy = r.energy;
+        m.final_energy_n = r.energy_n;
+        m.faults += u64::from(r.fault);
+        m.max_penetration_m = m.max_penetration_m.max(r.penetration_m);
+        self.max_arc = self.max_arc.max(r.arc_m);
+        if r.contact && !self.first {
+            self.first = true;
+            m.first_contact_s = Some(r.t);
+        }
+        if r.ve_contact {
+            self.alpha.add(r.alpha);
+            m.alpha_min = Some(m.alpha_min.map_or(r.alpha, |a: f64| a.min(r.alpha)));
+        }
+        if !self.first {
+            return;
+        }
+        self.ticks_after += 1;
+        if self.prev_contact && !r.contact {
+            m.separations += 1;
+            self.pending_sep = true;
+        }
+        if self.pending_sep && r.depth_m < -1.0e-4 {
+            m.separations_over_0_1mm += 1;
+            self.pending_sep = false;
+        }
+        if r.contact {
+            self.pending_sep = false;
+        }
+        self.prev_contact = r.contact;
+        if r.contact {
+            self.contact_ticks += 1;
+            self.pen.add(r.penetration_m);
+            self.vn2.add(r.normal_velocity_m_s * r.normal_velocity_m_s);
+            self.slip2.add(r.slip2);
+            if r.gamma_deg.is_finite() && self.path_len > 0.0 {
+                let u = (r.arc_m - self.path_start) / self.path_len;
+                if u <= 0.1 {
+                    self.g_start.add(r.gamma_deg);
+                } else if u >= 0.9 {
+                    self.g_end.add(r.gamma_deg);
+                }
+            }
+        }
+        if r.t <= self.t_end {
+            self.fhx.add(r.fh_x.abs());
+            if let Some(s) = &self.tangent {
+                let (arc, _) = s.project(DVec2::new(r.true_x, r.true_y));
+                let t = s.frame(arc).tangent;
+                self.fht.add(DVec2::new(r.fh_x, r.fh_y).dot(t).abs());
+            }
+        }
+    }
+
+    fn finish(
+        mut self,
+        _s: &Scenario,
+        brake_work: f64,
+        brake_pos: f64,
+        hand_work: f64,
+        inexact: u64,
+        wall: f64,
+    ) -> Metrics {
+        let m = &mut self.m;
+        m.contact_fraction =
+            (self.ticks_after > 0).then(|| self.contact_ticks as f64 / self.ticks_after as f64);
+        m.mean_penetration_m = self.pen.get();
+        m.rms_normal_velocity_m_s = self.vn2.get().map(f64::sqrt);
+        m.mean_abs_fh_x_n = self.fhx.get();
+        m.mean_abs_fh_t_n = self.fht.get();
+        m.alpha_mean = self.alpha.get();
+        m.brake2_slip_fraction = self.slip2.get();
+        m.gamma_start_deg = self.g_start.get();
+        m.gamma_end_deg = self.g_end.get();
+        m.path_progress = (self.path_len > 0.0 && self.max_arc.is_finite())
+            .then(|| ((self.max_arc - self.path_start) / self.path_len).clamp(0.0, 1.0));
+        m.brake_work_j = brake_work;
+        m.brake_positive_work_j = brake_pos;
+        m.hand_work_j = hand_work;
+        m.inexact_steps = inexact;
+        m.wall_time_s = wall;
+        if !m.min_energy.is_finite() {
+            m.min_energy = 0.0;
+        }
+        if !m.min_energy_n.is_finite() {
+            m.min_energy_n = 0.0;
+        }
+        self.m
+    }
+}
