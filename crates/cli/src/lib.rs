@@ -12,6 +12,7 @@ use std::fmt;
 
 pub mod analyze;
 pub mod config;
+pub mod emulate;
 pub mod rt;
 pub mod run;
 

@@ -32,3 +32,8 @@ pub mod can;
 pub mod protocol;
 #[cfg(feature = "std")]
 pub mod serial;
+
+/// The `serialport` crate this crate's drivers use (re-exported so that users such as
+/// the emulator open ports with the same version, without a dependency of their own).
+#[cfg(feature = "std")]
+pub use serialport;
