@@ -1,5 +1,5 @@
 //! Benchmarks of hapbrake-core's per-tick work: one `Controller::step` (basic, indirect,
-//! direct), each kinematics model's `J⁻ᵀ`, and force approximation.
+//! direct), each kinematics model's `J⁻ᵀ`, force approximation, and libm's `sincosf`.
 //!
 //! Inputs are the synthesised wall-following scenario of the example firmware
 //! (`firmware/src/scenario.rs`: the paper's device and wall, encoder-quantised
@@ -125,5 +125,28 @@ fn bench_fme(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, bench_step, bench_jacobian_inv_t, bench_fme);
+/// The elementary function that dominates `step`: libm's `sincosf` (the kinematics call it
+/// six times per tick, see docs/performance.md), at the scenario's joint angles.
+fn bench_sincosf(c: &mut Criterion) {
+    let tendon = CoupledTendon::PAPER;
+    let angles: Vec<f32> = contact_samples()
+        .iter()
+        .map(|s| tendon.joint_angles(s.q).x)
+        .collect();
+    c.bench_function("libm/sincosf", |b| {
+        let mut i = 0usize;
+        b.iter(|| {
+            i = (i + 1) & (N - 1);
+            black_box(libm::sincosf(black_box(angles[i])))
+        });
+    });
+}
+
+criterion_group!(
+    benches,
+    bench_step,
+    bench_jacobian_inv_t,
+    bench_fme,
+    bench_sincosf
+);
 criterion_main!(benches);

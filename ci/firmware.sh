@@ -1,0 +1,176 @@
+#!/usr/bin/env bash
+# Build the example firmware for a Cortex-M4F (thumbv7em-none-eabihf), run it under
+# qemu-system-arm (MPS2-AN386), compare its output with the same scenario run through
+# hapbrake-core on the host, and measure the core's footprint.
+#
+# Exits non-zero when: a tool cannot be installed, a build fails, the firmware does not
+# exit 0 within the timeout or does not print "E ok", its output differs from the host's
+# beyond f32 precision, the core's part exceeds 16 KiB flash (size-optimised build) or
+# 1 KiB RAM (state + stack of one step), or a double-precision soft-float routine is
+# called from anywhere but libm's f32 trigonometry (a known, reported issue, see
+# docs/firmware.md; HAPBRAKE_STRICT_F64=1 makes that fail too).
+#
+# Usage: ci/firmware.sh            (from anywhere; needs root or the tools already there)
+# Output: a report on stdout, also in firmware/target/firmware-report.txt.
+set -euo pipefail
+
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+FW="$ROOT/firmware"
+TARGET=thumbv7em-none-eabihf
+TD="$FW/target"
+OUT="$TD/ci"
+QEMU_TIMEOUT="${QEMU_TIMEOUT:-120}"
+FLASH_LIMIT=16384
+RAM_LIMIT=1024
+mkdir -p "$OUT"
+REPORT="$OUT/../firmware-report.txt"
+: >"$REPORT"
+say() { echo "$*" | tee -a "$REPORT"; }
+fail() {
+    echo "ci/firmware.sh: FAIL: $*" | tee -a "$REPORT" >&2
+    exit 1
+}
+step() { echo "== $*" >&2; }
+
+# ---- tools ---------------------------------------------------------------------------
+step "tools"
+if ! rustup target list --installed 2>/dev/null | grep -qx "$TARGET"; then
+    rustup target add "$TARGET"
+fi
+need_apt=()
+command -v qemu-system-arm >/dev/null || need_apt+=(qemu-system-arm)
+if ! command -v arm-none-eabi-nm >/dev/null || ! command -v arm-none-eabi-objdump >/dev/null ||
+    ! command -v arm-none-eabi-size >/dev/null; then
+    need_apt+=(binutils-arm-none-eabi)
+fi
+if ((${#need_apt[@]})); then
+    export DEBIAN_FRONTEND=noninteractive
+    apt-get update -qq
+    apt-get install -y -qq --no-install-recommends "${need_apt[@]}" >/dev/null
+fi
+NM=arm-none-eabi-nm
+OBJDUMP=arm-none-eabi-objdump
+SIZE=arm-none-eabi-size
+
+# ---- build ---------------------------------------------------------------------------
+step "build (release, $TARGET)"
+cd "$FW"
+cargo build --locked --release --target "$TARGET" --target-dir "$TD" --bins
+ELF="$TD/$TARGET/release/hapbrake-firmware"
+cp "$TD/$TARGET/release/footprint" "$OUT/footprint-release.elf"
+cargo build --locked --release --target "$TARGET" --target-dir "$TD" --bin footprint --features baseline
+cp "$TD/$TARGET/release/footprint" "$OUT/baseline-release.elf"
+cargo build --locked --profile release-size --target "$TARGET" --target-dir "$TD" --bin footprint
+cp "$TD/$TARGET/release-size/footprint" "$OUT/footprint-size.elf"
+cargo build --locked --profile release-size --target "$TARGET" --target-dir "$TD" --bin footprint --features baseline
+cp "$TD/$TARGET/release-size/footprint" "$OUT/baseline-size.elf"
+step "build (host twin)"
+cargo build --locked --release -p hapbrake-firmware-host --target-dir "$TD"
+
+# ---- run under QEMU --------------------------------------------------------------------
+qemu() {
+    timeout "$QEMU_TIMEOUT" qemu-system-arm -machine mps2-an386 -cpu cortex-m4 \
+        -nographic -monitor none -serial none \
+        -semihosting-config enable=on,target=native -kernel "$1"
+}
+step "run firmware under qemu-system-arm"
+set +e
+qemu "$ELF" >"$OUT/firmware.out" 2>"$OUT/qemu.err"
+rc=$?
+set -e
+if ((rc != 0)); then
+    tail -5 "$OUT/firmware.out" >&2 || true
+    cat "$OUT/qemu.err" >&2 || true
+    fail "firmware exited with status $rc (124 = timeout after ${QEMU_TIMEOUT}s)"
+fi
+grep -qx "E ok" "$OUT/firmware.out" || fail "firmware did not print 'E ok'"
+for elf in footprint-release footprint-size; do
+    qemu "$OUT/$elf.elf" >/dev/null 2>&1 || fail "$elf.elf did not exit 0 under QEMU"
+done
+
+say "hapbrake firmware check ($(date -u +%Y-%m-%dT%H:%MZ), $(qemu-system-arm --version | head -1))"
+say "target $TARGET, board MPS2-AN386 (Cortex-M4F) under QEMU"
+say ""
+
+# ---- compare with the host -------------------------------------------------------------
+step "compare firmware output with the host"
+"$TD/release/hapbrake-firmware-host" --compare "$OUT/firmware.out" | tee -a "$REPORT" ||
+    fail "firmware output differs from the host's"
+grep '^D ' "$OUT/firmware.out" | tee -a "$REPORT"
+say ""
+
+# ---- footprint -------------------------------------------------------------------------
+step "footprint"
+sect() { # sect ELF NAME -> size in bytes of section NAME (0 if absent)
+    $SIZE -A "$1" | awk -v s="$2" '$1 == s { print $2; found = 1 } END { if (!found) print 0 }'
+}
+flash() { echo $(($(sect "$1" .vector_table) + $(sect "$1" .text) + $(sect "$1" .rodata) + $(sect "$1" .data))); }
+ram() { echo $(($(sect "$1" .data) + $(sect "$1" .bss) + $(sect "$1" .uninit))); }
+
+fw_flash=$(flash "$ELF")
+fw_ram=$(ram "$ELF")
+core_flash_o3=$(($(flash "$OUT/footprint-release.elf") - $(flash "$OUT/baseline-release.elf")))
+core_flash_z=$(($(flash "$OUT/footprint-size.elf") - $(flash "$OUT/baseline-size.elf")))
+core_static_ram=$(($(ram "$OUT/footprint-release.elf") - $(ram "$OUT/baseline-release.elf")))
+ctl_bytes=$(sed -n 's/^I .*controller_bytes=\([0-9]*\).*/\1/p' "$OUT/firmware.out")
+stack=$(sed -n 's/^S step_stack_bytes=\([0-9]*\).*/\1/p' "$OUT/firmware.out")
+[[ -n "$ctl_bytes" && -n "$stack" ]] || fail "firmware did not report controller size / stack"
+core_ram=$((core_static_ram + ctl_bytes + stack))
+
+say "whole example firmware (release, opt-level 3, incl. core::fmt float printing): flash ${fw_flash} B, static RAM ${fw_ram} B"
+say "core's part (footprint probe minus baseline): flash ${core_flash_o3} B at opt-level 3, ${core_flash_z} B at opt-level z (limit ${FLASH_LIMIT} B)"
+say "core's RAM: static ${core_static_ram} B + Controller state ${ctl_bytes} B + stack of one step ${stack} B = ${core_ram} B (limit ${RAM_LIMIT} B)"
+say ""
+say "largest symbols of the footprint probe (opt-level 3), bytes:"
+$NM -C --size-sort -S -t d "$OUT/footprint-release.elf" | awk '$2 + 0 >= 128 { n = $2 + 0; $1 = ""; $2 = ""; $3 = ""; sub(/^ +/, ""); printf "  %6d  %s\n", n, $0 }' |
+    sort -rn | tee -a "$REPORT"
+say ""
+# Attribute the probe's code to its sources by symbol name.
+$NM -C --size-sort -S -t d "$OUT/footprint-release.elf" | awk '
+    { n = $2 + 0; $1 = ""; $2 = ""; $3 = ""; sub(/^ +/, ""); s = $0
+      if (s ~ /^libm::/) c = "libm (f32 math; sincosf computes in f64)"
+      else if (s ~ /df[0-9]|__aeabi_d|__aeabi_[fil]2d|compiler_builtins::float/) c = "compiler-builtins soft double (f64)"
+      else if (s ~ /divmod|div_rem|__aeabi_ul|__udiv|__aeabi_memclr|__aeabi_mem|compiler_builtins::mem/) c = "compiler-builtins integer / memory"
+      else if (s ~ /hapbrake_core|glam|footprint::__cortex_m_rt_main|^fm(in|ax)f/) c = "hapbrake-core + glam (step inlined into main)"
+      else c = "runtime / vector table / other"
+      t[c] += n }
+    END { for (c in t) printf "  %6d  %s\n", t[c], c }' | sort -rn | sed '1i by source (opt-level 3):' | tee -a "$REPORT"
+say ""
+
+# ---- f64 soft-float routines -------------------------------------------------------------
+step "double-precision soft-float check"
+F64_RE='__aeabi_d[a-z0-9]*|__aeabi_[fil]2d|__aeabi_ul2d|__(add|sub|mul|div|neg|extendsf|truncdfsf|fix|fixuns|float|floatun|eq|ne|lt|le|gt|ge|unord|cmp)[a-z]*df[0-9a-z]*'
+for elf in "$ELF" "$OUT/footprint-release.elf"; do
+    syms=$($NM "$elf" | awk '{ print $NF }' | grep -E "^($F64_RE)$" | sort -u | tr '\n' ' ' || true)
+    say "f64 soft-float symbols in $(basename "$elf"): ${syms:-none}"
+done
+# Who calls them, in the core-only probe? (callers that are f64 routines themselves are skipped)
+$OBJDUMP -d -C --no-show-raw-insn "$OUT/footprint-release.elf" >"$OUT/footprint.dis"
+callers=$(awk -v re="<($F64_RE)>" '
+    /^[0-9a-f]+ <.*>:$/ { fn = $0; sub(/^[0-9a-f]+ </, "", fn); sub(/>:$/, "", fn); next }
+    $0 ~ re && $0 ~ /\t(bl|b|b\.w|blx)(\.[a-z]+)?\t/ { print fn }' "$OUT/footprint.dis" |
+    grep -vE "^($F64_RE)$|^compiler_builtins::float" | sort | uniq -c || true)
+say "callers of f64 routines in the footprint probe (count of call sites):"
+say "${callers:-  none}"
+unexpected=$(echo "$callers" | awk 'NF { $1 = ""; sub(/^ /, ""); print }' |
+    grep -vE '^libm::math::(sincosf|sinf|cosf|rem_pio2f|k_sinf|k_cosf)::' || true)
+if [[ -n "$unexpected" ]]; then
+    fail "f64 soft-float called from outside libm's f32 trigonometry: $unexpected"
+fi
+if [[ -n "$callers" ]]; then
+    say "WARNING: f64 soft-float is linked, only through libm's sincosf/sinf (f64 internally;"
+    say "         called from crates/core/src/kinematics.rs, see docs/firmware.md)"
+    [[ "${HAPBRAKE_STRICT_F64:-0}" == 1 ]] && fail "f64 soft-float linked (HAPBRAKE_STRICT_F64=1)"
+fi
+if $NM "$OUT/footprint-release.elf" | grep -qE 'rust_begin_unwind|panic_fmt|panic_bounds_check'; then
+    say "NOTE: panic machinery is linked into the core-only probe (a panic path in core)"
+else
+    say "no panic machinery linked into the core-only probe (step has no panic path)"
+fi
+say ""
+
+# ---- limits ----------------------------------------------------------------------------
+((core_flash_z <= FLASH_LIMIT)) || fail "core flash ${core_flash_z} B > ${FLASH_LIMIT} B (opt-level z)"
+((core_flash_o3 <= FLASH_LIMIT)) || say "WARNING: core flash at opt-level 3 is ${core_flash_o3} B > ${FLASH_LIMIT} B"
+((core_ram <= RAM_LIMIT)) || fail "core RAM ${core_ram} B > ${RAM_LIMIT} B"
+say "firmware: 1 passed, 0 failed"
