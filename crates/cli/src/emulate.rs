@@ -562,14 +562,15 @@ pub fn serve_serial(
         let n = read_some(port, &mut rx)?;
         for &b in rx.get(..n).unwrap_or(&[]) {
             let Some(r) = acc.push(b) else { continue };
-            if past(opts.faults.stop_after, report.commands) {
-                continue; // dead: consume, never answer
-            }
+            // Once stopped ("dead"), frames are still decoded and commands recorded,
+            // but nothing is answered.
+            let dead = past(opts.faults.stop_after, report.commands);
             let ev = match r {
                 Ok(raw) => board.handle_frame(raw, now_board),
                 Err(e) => board.reject(e),
             };
             let reply = match ev {
+                BoardEvent::Reply(_) if dead => None,
                 BoardEvent::Reply(m) => {
                     report.hellos += 1;
                     Some(m)
