@@ -68,9 +68,11 @@ step "build (host twin)"
 cargo build --locked --release -p hapbrake-firmware-host --target-dir "$TD"
 
 # ---- run under QEMU --------------------------------------------------------------------
+# -icount shift=0: deterministic, one instruction per ns of virtual time (for the
+# firmware's instruction counts; QEMU does not model cycles).
 qemu() {
     timeout "$QEMU_TIMEOUT" qemu-system-arm -machine mps2-an386 -cpu cortex-m4 \
-        -nographic -monitor none -serial none \
+        -nographic -monitor none -serial none -icount shift=0 \
         -semihosting-config enable=on,target=native -kernel "$1"
 }
 step "run firmware under qemu-system-arm"
@@ -116,10 +118,20 @@ ctl_bytes=$(sed -n 's/^I .*controller_bytes=\([0-9]*\).*/\1/p' "$OUT/firmware.ou
 stack=$(sed -n 's/^S step_stack_bytes=\([0-9]*\).*/\1/p' "$OUT/firmware.out")
 [[ -n "$ctl_bytes" && -n "$stack" ]] || fail "firmware did not report controller size / stack"
 core_ram=$((core_static_ram + ctl_bytes + stack))
+# Instructions: SysTick counts scaled by the NOP calibration (1e6 NOPs).
+nop_ticks=$(sed -n 's/^C calibration nops=1000000 systicks=\([0-9]*\)$/\1/p' "$OUT/firmware.out")
+insns() { awk -v t="$1" -v n="$2" -v c="$nop_ticks" 'BEGIN { printf "%.0f", t / n * 1e6 / c }'; }
 
 say "whole example firmware (release, opt-level 3, incl. core::fmt float printing): flash ${fw_flash} B, static RAM ${fw_ram} B"
 say "core's part (footprint probe minus baseline): flash ${core_flash_o3} B at opt-level 3, ${core_flash_z} B at opt-level z (limit ${FLASH_LIMIT} B)"
 say "core's RAM: static ${core_static_ram} B + Controller state ${ctl_bytes} B + stack of one step ${stack} B = ${core_ram} B (limit ${RAM_LIMIT} B)"
+if [[ -n "$nop_ticks" ]]; then
+    trig=$(sed -n 's/^C sincosf calls=1000 systicks=\([0-9]*\)$/\1/p' "$OUT/firmware.out")
+    say "instructions executed (QEMU -icount, not cycles): libm::sincosf $(insns "$trig" 1000) per call"
+    while read -r kind steps total max; do
+        say "  step ${kind}: $(insns "$total" "$steps") per step (mean of ${steps}), max $(insns "$max" 1) (±40)"
+    done < <(sed -n 's/^C step kind=\([a-z]*\) steps=\([0-9]*\) systicks_total=\([0-9]*\) systicks_max=\([0-9]*\)$/\1 \2 \3 \4/p' "$OUT/firmware.out")
+fi
 say ""
 say "largest symbols of the footprint probe (opt-level 3), bytes:"
 $NM -C --size-sort -S -t d "$OUT/footprint-release.elf" | awk '$2 + 0 >= 128 { n = $2 + 0; $1 = ""; $2 = ""; $3 = ""; sub(/^ +/, ""); printf "  %6d  %s\n", n, $0 }' |

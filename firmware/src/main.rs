@@ -13,6 +13,9 @@
 //! - `D <kind> ticks=N digest=<hex>`: FNV-1a over the bits of every tick's outputs;
 //! - `S step_stack_bytes=N`: stack high-water mark of one `Controller::step`, measured by
 //!   painting the stack below the caller and finding the deepest overwritten word;
+//! - `C calibration ...` and `C step kind=.. steps=N systicks_total=N systicks_max=N`:
+//!   SysTick counts of `step`; under `-icount shift=0` QEMU runs one instruction per ns,
+//!   so with the NOP calibration they give instructions per step (not cycles);
 //! - `E ok`.
 //!
 //! `unsafe` here is limited to reading the stack pointer's neighbourhood for the stack
@@ -69,6 +72,15 @@ fn stack_high_water<R>(f: impl FnOnce() -> R) -> (R, usize) {
     (r, top - a + GAP_BYTES)
 }
 
+/// SysTick counts elapsed while running `f` (SysTick counts down, 24 bits).
+#[inline(never)]
+fn systicks<R>(f: impl FnOnce() -> R) -> u32 {
+    let a = cortex_m::peripheral::SYST::get_current();
+    core::hint::black_box(f());
+    let b = cortex_m::peripheral::SYST::get_current();
+    a.wrapping_sub(b) & 0x00FF_FFFF
+}
+
 fn print(buf: &LineBuf) {
     if let Ok(mut out) = hio::hstdout() {
         let _ = out.write_all(buf.as_str().as_bytes());
@@ -102,6 +114,60 @@ fn main() -> ! {
         }
     }
     let ok = ok && stack < PAINT_BYTES;
+
+    // Instruction counts under `qemu-system-arm -icount shift=0` (one instruction per ns of
+    // virtual time): SysTick on the processor clock, calibrated against a run of NOPs.
+    let mut syst = cortex_m::Peripherals::take().map(|p| p.SYST);
+    if let Some(st) = syst.as_mut() {
+        st.set_clock_source(cortex_m::peripheral::syst::SystClkSource::Core);
+        st.set_reload(0x00FF_FFFF);
+        st.clear_current();
+        st.enable_counter();
+        let nop_ticks = systicks(|| {
+            for _ in 0..1000 {
+                // 1000 NOPs per iteration; loop overhead is ~0.3 %.
+                // SAFETY: NOPs have no effect.
+                unsafe { core::arch::asm!(".rept 1000", "nop", ".endr", options(nomem, nostack)) };
+            }
+        });
+        buf.clear();
+        let _ = write!(buf, "C calibration nops=1000000 systicks={nop_ticks}");
+        print(&buf);
+        // The kinematics call libm's sincosf six times per step (position, J, and J again
+        // inside J⁻ᵀ); at the scenario's angles θ1 ≈ 2.1 rad and θ1 + θ2 ≈ 0.5 rad.
+        let trig = systicks(|| {
+            let mut acc = 0.0f32;
+            for i in 0..500u16 {
+                let x = core::hint::black_box(2.08 + f32::from(i) * 1.0e-4);
+                let (s1, c1) = libm::sincosf(x);
+                let (s2, c2) = libm::sincosf(x - 1.6);
+                acc += s1 + c1 + s2 + c2;
+            }
+            acc
+        });
+        buf.clear();
+        let _ = write!(buf, "C sincosf calls=1000 systicks={trig}");
+        print(&buf);
+        for kind in scenario::KINDS {
+            let mut c = scenario::controller(kind);
+            let mut total = 0u64;
+            let mut max = 0u32;
+            for k in 0..scenario::TICKS {
+                let s = scenario::sensors(k);
+                let t = systicks(|| core::hint::black_box(tick(&mut c, &s)));
+                total += u64::from(t);
+                max = max.max(t);
+            }
+            buf.clear();
+            let _ = write!(
+                buf,
+                "C step kind={} steps={} systicks_total={total} systicks_max={max}",
+                kind.as_str(),
+                scenario::TICKS
+            );
+            print(&buf);
+        }
+    }
     buf.clear();
     let _ = write!(buf, "S step_stack_bytes={stack}");
     print(&buf);
