@@ -10,8 +10,8 @@
 //!   (2 s; `HAPBRAKE_SOAK=1` for 10 s), printed; p99 asserted loosely (debug builds, CI).
 
 use hapbrake_cli::emulate::{
-    serve, EmulateError, EmulatorOptions, EmulatorReport, Faults, IntegratorPlant, Plant,
-    Protocol, Recorded, SimPlant,
+    serve, EmulateError, EmulatorOptions, EmulatorReport, Faults, IntegratorPlant, Plant, Protocol,
+    Recorded, SimPlant,
 };
 use hapbrake_core::{
     AnyEnvironment, AnyKinematics, BrakeCommand, Controller, ControllerConfig, CoupledTendon,
@@ -50,7 +50,10 @@ impl Emu {
         // let the last frames drain
         std::thread::sleep(Duration::from_millis(20));
         self.stop.store(true, Ordering::Relaxed);
-        self.handle.join().expect("emulator thread").expect("emulator")
+        self.handle
+            .join()
+            .expect("emulator thread")
+            .expect("emulator")
     }
 }
 
@@ -100,9 +103,8 @@ impl HostModel {
             timestamp_us: self.t_us,
             q,
             qdot: self.qdot,
-            hand_torque: force.map(|f| {
-                Vec2::new(f32::from(q16(f[0])) * 1e-3, f32::from(q16(f[1])) * 1e-3)
-            }),
+            hand_torque: force
+                .map(|f| Vec2::new(f32::from(q16(f[0])) * 1e-3, f32::from(q16(f[1])) * 1e-3)),
             hand_force: None,
         }
     }
@@ -170,7 +172,10 @@ fn lockstep_run_matches_offline_simulation() {
     let report = emu.finish();
     assert_eq!(report.bad_frames, 0);
     let first_diff = offline.iter().zip(&online).position(|(a, b)| a != b);
-    assert_eq!(first_diff, None, "emulated run diverged from the offline run");
+    assert_eq!(
+        first_diff, None,
+        "emulated run diverged from the offline run"
+    );
     assert!(
         online.iter().any(|c| c.torque != Vec2::ZERO),
         "the controller never braked: the test exercises nothing"
@@ -184,7 +189,11 @@ fn run_until_error(
     faults: Faults,
     cfg: SerialConfig,
     max_ticks: u32,
-) -> (u32, Option<hapbrake_hw::serial::SerialError>, EmulatorReport) {
+) -> (
+    u32,
+    Option<hapbrake_hw::serial::SerialError>,
+    EmulatorReport,
+) {
     let emu = start(
         EmulatorOptions {
             protocol: Protocol::Serial,

@@ -715,9 +715,6 @@ pub fn serve_slcan(
                     replies.push(if open { slcan::BELL } else { slcan::CR });
                 }
                 Ok(Line::Frame(f)) if open => {
-                    if past(opts.faults.stop_after, report.commands) {
-                        continue;
-                    }
                     if let Ok(CoMessage::Rpdo1 {
                         node,
                         controlword,
@@ -730,6 +727,10 @@ pub fn serve_slcan(
                             controlword,
                             target_permille: target_torque,
                         });
+                    }
+                    // Once stopped, frames are still recorded but nothing is answered.
+                    if past(opts.faults.stop_after, report.commands) {
+                        continue;
                     }
                     let mut sync = false;
                     for d in &mut drives {

@@ -1,0 +1,342 @@
+//! Hardware-in-the-loop tests of CANopen over SLCAN on a pseudo-terminal pair:
+//! `CanopenDevice<SlcanBus>` (host) ⟷ `hapbrake emulate --protocol slcan` logic (two
+//! CiA 402 drives behind an emulated Lawicel adapter, in a thread).
+//!
+//! Index:
+//! - `lockstep_run_matches_offline_simulation`: the paper's controller against the
+//!   emulated simulator gives exactly the commands of the same loop run offline.
+//! - `fault_*`: stop answering, drive fault + EMCY, stale encoder, dropped and corrupted
+//!   PDOs: each detected within a bounded number of ticks, with the release on the wire.
+//! - `bus_load_of_two_drives_at_1khz`: the reported bus load.
+//! - `socketcan_vcan0_or_skip`: runs the same device on `vcan0` if it exists.
+
+use hapbrake_cli::emulate::{
+    serve, EmulateError, EmulatorOptions, EmulatorReport, Faults, IntegratorPlant, Plant, Protocol,
+    Recorded, SimPlant,
+};
+use hapbrake_core::{
+    AnyEnvironment, AnyKinematics, BrakeCommand, Controller, ControllerConfig, CoupledTendon,
+    Device, DeviceError, ErrorKind, PlaneWall, Sensors, Vec2,
+};
+use hapbrake_hw::can::canopen::{CanopenConfig, CanopenDevice};
+use hapbrake_hw::can::slcan::SlcanBus;
+use hapbrake_hw::serialport::{SerialPort, TTYPort};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+struct Emu {
+    stop: Arc<AtomicBool>,
+    handle: JoinHandle<Result<EmulatorReport, EmulateError>>,
+    path: String,
+    _slave: TTYPort,
+}
+
+fn start(faults: Faults, mut plant: Box<dyn Plant>) -> Emu {
+    let opts = EmulatorOptions {
+        protocol: Protocol::Slcan,
+        faults,
+        lockstep: true,
+        ..EmulatorOptions::default()
+    };
+    let (mut master, slave) = TTYPort::pair().expect("pty pair");
+    let path = slave.name().expect("pty name");
+    let stop = Arc::new(AtomicBool::new(false));
+    let s = stop.clone();
+    let handle = std::thread::spawn(move || serve(&mut master, &opts, plant.as_mut(), &s));
+    Emu {
+        stop,
+        handle,
+        path,
+        _slave: slave,
+    }
+}
+
+impl Emu {
+    fn finish(self) -> EmulatorReport {
+        std::thread::sleep(Duration::from_millis(20));
+        self.stop.store(true, Ordering::Relaxed);
+        self.handle
+            .join()
+            .expect("emulator thread")
+            .expect("emulator")
+    }
+}
+
+fn cfg() -> CanopenConfig {
+    CanopenConfig {
+        pdo_timeout: Duration::from_millis(30),
+        sdo_timeout: Duration::from_millis(200),
+        heartbeat_timeout: Duration::from_millis(500),
+        ..CanopenConfig::default()
+    }
+}
+
+fn device(path: &str) -> CanopenDevice<SlcanBus> {
+    let bus = SlcanBus::open(path, 1_000_000).expect("SLCAN adapter");
+    CanopenDevice::new(bus, cfg())
+}
+
+fn controller() -> Controller<AnyKinematics, AnyEnvironment> {
+    Controller::new(
+        AnyKinematics::CoupledTendon(CoupledTendon::PAPER),
+        AnyEnvironment::Plane(PlaneWall::paper()),
+        ControllerConfig::PAPER,
+    )
+    .expect("paper controller")
+}
+
+/// The emulated drives + host conversions, replicated for the offline reference.
+struct Replica {
+    plant: SimPlant,
+    counts: [i32; 2],
+    rated_mnm: i64,
+    cpr: [u32; 2],
+}
+
+impl Replica {
+    fn step(&mut self, cmd: &BrakeCommand) -> Sensors {
+        let permille = |t: f32| -> i16 {
+            if !cmd.enable {
+                return 0;
+            }
+            let pm = f64::from(t) * 1e6 / self.rated_mnm as f64;
+            pm.round().clamp(-1000.0, 1000.0) as i16
+        };
+        let mnm = |p: i16| (i64::from(p) * self.rated_mnm / 1000) as i32;
+        let t = [
+            mnm(permille(cmd.torque.x)) as f32 * 1e-3,
+            mnm(permille(cmd.torque.y)) as f32 * 1e-3,
+        ];
+        let (c, _) = self.plant.step(t, 0.001);
+        let vel =
+            [0, 1].map(|i| (f64::from(c[i].wrapping_sub(self.counts[i])) / 0.001).round() as i32);
+        self.counts = c;
+        let s = |i: usize| std::f64::consts::TAU / f64::from(self.cpr[i]);
+        Sensors {
+            timestamp_us: 0,
+            q: Vec2::new(
+                (f64::from(c[0]) * s(0)) as f32,
+                (f64::from(c[1]) * s(1)) as f32,
+            ),
+            qdot: Vec2::new(
+                (f64::from(vel[0]) * s(0)) as f32,
+                (f64::from(vel[1]) * s(1)) as f32,
+            ),
+            hand_torque: None,
+            hand_force: None,
+        }
+    }
+}
+
+#[test]
+fn lockstep_run_matches_offline_simulation() {
+    const TICKS: usize = 1000;
+    let plant = SimPlant::paper(0.001).unwrap();
+    let mut r = Replica {
+        cpr: plant.counts_per_rev(),
+        plant,
+        counts: [0, 0],
+        rated_mnm: 565,
+    };
+    // activate(): three SYNCs of sequencing (shutdown, switch on, enable), then the
+    // first read() sends one more, all with zero torque
+    let mut s = Sensors::default();
+    for _ in 0..4 {
+        s = r.step(&BrakeCommand::RELEASE);
+    }
+    let mut ctrl = controller();
+    let mut offline = Vec::with_capacity(TICKS);
+    for _ in 0..TICKS {
+        let cmd = ctrl.step(&s).command;
+        offline.push(cmd);
+        s = r.step(&cmd);
+    }
+
+    let emu = start(Faults::default(), Box::new(SimPlant::paper(0.001).unwrap()));
+    let mut dev = device(&emu.path);
+    let info = dev.configure().unwrap();
+    assert_eq!(info.counts_per_rev, [16384, 16384]);
+    assert!((info.torque_limit[1] - 0.565).abs() < 1e-6);
+    dev.activate().unwrap();
+    let mut ctrl = controller();
+    let mut online = Vec::with_capacity(TICKS);
+    for _ in 0..TICKS {
+        let mut s = dev.read().unwrap();
+        s.timestamp_us = 0;
+        let cmd = ctrl.step(&s).command;
+        online.push(cmd);
+        dev.write(&cmd).unwrap();
+    }
+    dev.deactivate().unwrap();
+    let report = emu.finish();
+    let first_diff = offline.iter().zip(&online).position(|(a, b)| a != b);
+    assert_eq!(
+        first_diff, None,
+        "emulated run diverged from the offline run"
+    );
+    assert!(online.iter().any(|c| c.torque != Vec2::ZERO));
+    assert_released(&report);
+}
+
+fn assert_released(report: &EmulatorReport) {
+    let last: Vec<_> = report.recorded.iter().rev().take(2).collect();
+    assert_eq!(last.len(), 2, "no RPDOs recorded");
+    for r in last {
+        assert!(
+            matches!(
+                r,
+                Recorded::Can {
+                    target_permille: 0,
+                    controlword: 0x0006,
+                    ..
+                }
+            ),
+            "last RPDO on the wire: {r:?}"
+        );
+    }
+}
+
+fn run_until_error(
+    faults: Faults,
+    max_ticks: u32,
+) -> (
+    u32,
+    Option<hapbrake_hw::can::canopen::CanopenDeviceError>,
+    EmulatorReport,
+) {
+    let emu = start(faults, Box::new(IntegratorPlant::default()));
+    let mut dev = device(&emu.path);
+    dev.configure().unwrap();
+    let mut err = dev.activate().err();
+    let mut tick = 0;
+    while err.is_none() && tick < max_ticks {
+        tick += 1;
+        match dev.read() {
+            // zero torque: the hand accelerates the integrator plant
+            Ok(_) => dev.write(&BrakeCommand::new(Vec2::ZERO)).unwrap(),
+            Err(e) => err = Some(e),
+        }
+    }
+    dev.deactivate().unwrap();
+    (tick, err, emu.finish())
+}
+
+#[test]
+fn fault_stop_answering_is_a_pdo_timeout() {
+    let (tick, err, report) = run_until_error(
+        Faults {
+            stop_after: Some(60),
+            ..Faults::default()
+        },
+        300,
+    );
+    let err = err.expect("error");
+    assert_eq!(err.kind(), ErrorKind::Timeout, "{err}");
+    assert!(err.to_string().contains("TPDO1 of node 1"), "{err}");
+    assert!(tick <= 60, "detected at tick {tick}");
+    assert_released(&report);
+}
+
+#[test]
+fn fault_drive_fault_is_an_emcy_device_fault() {
+    let (tick, err, report) = run_until_error(
+        Faults {
+            fault_after: Some(50),
+            ..Faults::default()
+        },
+        300,
+    );
+    let err = err.expect("error");
+    assert_eq!(err.kind(), ErrorKind::DeviceFault, "{err}");
+    let msg = err.to_string();
+    assert!(msg.contains("node 2") && msg.contains("0x2310"), "{msg}");
+    assert!(tick <= 50, "detected at tick {tick}");
+    assert_released(&report);
+}
+
+#[test]
+fn fault_stale_encoder_is_a_sensor_error() {
+    let (tick, err, report) = run_until_error(
+        Faults {
+            stale_encoder_after: Some(200),
+            ..Faults::default()
+        },
+        400,
+    );
+    let err = err.expect("error");
+    assert_eq!(err.kind(), ErrorKind::Sensor, "{err}");
+    assert!(tick <= 200 + 3, "detected at tick {tick}");
+    assert_released(&report);
+}
+
+#[test]
+fn fault_dropped_pdos_are_a_timeout() {
+    let (tick, err, report) = run_until_error(
+        Faults {
+            drop_every: 40,
+            ..Faults::default()
+        },
+        300,
+    );
+    let err = err.expect("error");
+    assert_eq!(err.kind(), ErrorKind::Timeout, "{err}");
+    assert!(tick <= 40, "detected at tick {tick}");
+    assert_released(&report);
+}
+
+#[test]
+fn fault_corrupted_pdo_is_a_timeout_naming_it() {
+    let (tick, err, report) = run_until_error(
+        Faults {
+            corrupt_every: 30,
+            ..Faults::default()
+        },
+        300,
+    );
+    let err = err.expect("error");
+    assert_eq!(err.kind(), ErrorKind::Timeout, "{err}");
+    assert!(err.to_string().contains("TPDO1 of node 1"), "{err}");
+    assert!(tick <= 30, "detected at tick {tick}");
+    assert!(report.bad_frames == 0, "the host's line was fine");
+    assert_released(&report);
+}
+
+#[test]
+fn bus_load_of_two_drives_at_1khz() {
+    let emu = start(Faults::default(), Box::new(IntegratorPlant::default()));
+    let dev = device(&emu.path);
+    let load = dev.bus_load(1000.0);
+    println!(
+        "CANopen cycle, 2 drives, 1 Mbit/s: {} frames, {} bits worst case, {:.0} µs, load {:.1} % at 1 kHz, max {:.0} Hz",
+        load.frames,
+        load.bits,
+        load.time_us,
+        load.load * 100.0,
+        load.max_rate_hz
+    );
+    assert_eq!(load.bits, 665);
+    assert!(load.load < 1.0);
+    drop(dev);
+    emu.finish();
+}
+
+#[cfg(target_os = "linux")]
+#[test]
+fn socketcan_vcan0_or_skip() {
+    use hapbrake_hw::can::socketcan::SocketCanBus;
+    if !SocketCanBus::interface_exists("vcan0") {
+        println!(
+            "SKIPPED socketcan_vcan0_or_skip: no vcan0 here \
+             (sudo modprobe vcan && sudo ip link add vcan0 type vcan && sudo ip link set up vcan0)"
+        );
+        return;
+    }
+    // A drive-less bus: configure() must time out on the first SDO, naming it.
+    let bus = SocketCanBus::open("vcan0").expect("vcan0");
+    let mut dev = CanopenDevice::new(bus, cfg());
+    let e = dev.configure().unwrap_err();
+    assert_eq!(e.kind(), ErrorKind::Timeout, "{e}");
+    assert!(e.to_string().contains("0x1000"), "{e}");
+}
