@@ -12,4 +12,4 @@ pub mod sim;
 
 pub use params::{ArmParams, BrakeParams, HandParams, SensorParams, SimParams};
 pub use sim::{DeviceModel, SimDevice, SimError, Simulator, Truth};
-pub use scenario::{Metrics, Record, RunOutput, Scenario, ScenarioName, PRESET_DELTA_E_ND};
+pub use scenario::{Metrics, Record, RunOutput, Scenario, ScenarioName, PRESET_DELTA_E_ND, PRESET_VELOCITY_DEADBAND};

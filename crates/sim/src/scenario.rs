@@ -25,7 +25,7 @@
 use std::time::Instant;
 
 use glam::DVec2;
-use hapbrake_core::fme::Region;
+use hapbrake_core::fme::{saturate, Region};
 use hapbrake_core::sdof::Sdof;
 use hapbrake_core::{
     AnyEnvironment, CircleWall, Controller, ControllerConfig, ControllerKind, PlaneWall, Vec2,
@@ -36,8 +36,16 @@ use crate::hand::Surface;
 use crate::params::SimParams;
 use crate::sim::{DeviceModel, SimError, Simulator};
 
-/// ΔE_nd of the indirect-control presets, J. See the module doc and docs/reproduction.md.
-pub const PRESET_DELTA_E_ND: f32 = -0.001;
+/// ΔE_nd of the presets, J. See the module doc and docs/reproduction.md.
+pub const PRESET_DELTA_E_ND: f32 = -1.0e-6;
+
+/// Karnopp velocity deadband of the presets, rad/s: 1.3 encoder counts per control tick
+/// (2π/16384 rad per count at 1 kHz is 0.383 rad/s). A deadband below one count per tick
+/// (the paper config's 0.02 rad/s) makes every shaft that moved by one count "slip", so
+/// the stick case of eq. 1b, decided by the sign of the hand torque, never applies to a
+/// shaft that creeps — see docs/reproduction.md for what that does to the basic
+/// interface.
+pub const PRESET_VELOCITY_DEADBAND: f32 = 0.5;
 
 /// The scenarios.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -155,7 +163,6 @@ impl Scenario {
     ) -> Result<Scenario, SimError> {
         let mut controller = ControllerConfig::PAPER;
         controller.kind = kind;
-        controller.delta_e_nd = PRESET_DELTA_E_ND;
         let mut s = Scenario {
             name,
             model: DeviceModel::paper(),
@@ -166,8 +173,42 @@ impl Scenario {
             sdof: SdofParams::default(),
         };
         s.apply_preset();
+        s.apply_tuned_controller();
         s.set_ve_rate(ve_rate_hz)?;
         Ok(s)
+    }
+
+    /// Set the controller values tuned for the simulated device: ΔE_nd =
+    /// [`PRESET_DELTA_E_ND`] and the velocity deadband [`PRESET_VELOCITY_DEADBAND`] (the
+    /// paper's device description keeps its −0.001 J and 0.02 rad/s).
+    pub fn apply_tuned_controller(&mut self) {
+        self.apply_tuned_delta_e_nd();
+        self.apply_tuned_deadband();
+    }
+
+    /// ΔE_nd = [`PRESET_DELTA_E_ND`].
+    pub fn apply_tuned_delta_e_nd(&mut self) {
+        self.controller.delta_e_nd = PRESET_DELTA_E_ND;
+    }
+
+    /// Velocity deadband = [`PRESET_VELOCITY_DEADBAND`] on both shafts.
+    pub fn apply_tuned_deadband(&mut self) {
+        self.controller.velocity_deadband = Vec2::splat(PRESET_VELOCITY_DEADBAND);
+    }
+
+    /// The wall's surface as a polyline along the hand's path (± 2 cm), m, for plots.
+    pub fn wall_polyline(&self) -> Vec<(f64, f64)> {
+        let Some(s) = Surface::of(&self.environment) else {
+            return Vec::new();
+        };
+        let h = &self.sim.hand;
+        let (a, b) = (h.path_start_m - 0.02, h.path_start_m + h.path_length_m + 0.02);
+        (0..=100)
+            .map(|i| {
+                let p = s.frame(a + (b - a) * f64::from(i) / 100.0).point;
+                (p.x, p.y)
+            })
+            .collect()
     }
 
     /// Apply the scenario's environment and path to this (possibly user-configured)
@@ -223,7 +264,9 @@ impl Scenario {
 
     /// The VE rate, Hz.
     pub fn ve_rate_hz(&self) -> f64 {
-        1.0 / (f64::from(self.controller.period_s) * f64::from(self.controller.ve_divider))
+        let r = 1.0 / (f64::from(self.controller.period_s) * f64::from(self.controller.ve_divider));
+        // the period is an f32: show 100 Hz, not 99.99999525 Hz
+        (r * 1.0e4).round() / 1.0e4
     }
 
     /// Run and keep every tick's record.
@@ -319,6 +362,9 @@ impl Scenario {
                 arc_m: arc,
                 tau_vec1: out.tau_vec.x.into(),
                 tau_vec2: out.tau_vec.y.into(),
+                tau_vec_sat2: saturate(out.tau_vec, self.controller.torque_limit)
+                    .y
+                    .into(),
                 tau_alpha1: out.tau_alpha.x.into(),
                 tau_alpha2: out.tau_alpha.y.into(),
                 tau_cmd1: out.tau_cmd.x.into(),
@@ -483,6 +529,9 @@ pub struct Record {
     pub tau_vec1: f64,
     /// τ_vec 2, N·m.
     pub tau_vec2: f64,
+    /// τ_vec 2 after the torque limit but without α: what the basic interface commands
+    /// (the paper's τ_vec2 in Fig. 13), N·m.
+    pub tau_vec_sat2: f64,
     /// τ'_vec 1 = α τ_vec 1 (before the limit), N·m.
     pub tau_alpha1: f64,
     /// τ'_vec 2, N·m.
@@ -516,7 +565,7 @@ fn ser_region<S: serde::Serializer>(r: &Region, s: S) -> Result<S::Ok, S::Error>
 /// The CSV header (the contract columns first).
 pub const CSV_COLUMNS: &str = "t,x,y,vx,vy,q1,q2,qdot1,qdot2,fve_x,fve_y,fvec_x,fvec_y,alpha,\
 energy,energy_n,tau1,tau2,fh_x,fh_y,region,gamma_deg,contact,ve_contact,true_x,true_y,\
-penetration_m,depth_m,normal_velocity_m_s,arc_m,tau_vec1,tau_vec2,tau_alpha1,tau_alpha2,tau_cmd1,\
+penetration_m,depth_m,normal_velocity_m_s,arc_m,tau_vec1,tau_vec2,tau_vec_sat2,tau_alpha1,tau_alpha2,tau_cmd1,\
 tau_cmd2,slip1,slip2,qdot_true1,qdot_true2,ref_x,ref_y,brake_work_j,fault";
 
 /// Write records as CSV (header [`CSV_COLUMNS`]; an undefined γ is an empty field).
@@ -530,11 +579,11 @@ pub fn write_csv<W: std::io::Write>(mut w: W, records: &[Record]) -> std::io::Re
         };
         writeln!(
             w,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             r.t, r.x, r.y, r.vx, r.vy, r.q1, r.q2, r.qdot1, r.qdot2, r.fve_x, r.fve_y,
             r.fvec_x, r.fvec_y, r.alpha, r.energy, r.energy_n, r.tau1, r.tau2, r.fh_x, r.fh_y,
             r.region.as_str(), g, u8::from(r.contact), u8::from(r.ve_contact), r.true_x,
-            r.true_y, r.penetration_m, r.depth_m, r.normal_velocity_m_s, r.arc_m, r.tau_vec1, r.tau_vec2,
+            r.true_y, r.penetration_m, r.depth_m, r.normal_velocity_m_s, r.arc_m, r.tau_vec1, r.tau_vec2, r.tau_vec_sat2,
             r.tau_alpha1, r.tau_alpha2, r.tau_cmd1, r.tau_cmd2, r.slip1, r.slip2,
             r.qdot_true1, r.qdot_true2, r.ref_x, r.ref_y, r.brake_work_j, u8::from(r.fault)
         )?;
@@ -558,6 +607,8 @@ pub struct Metrics {
     pub duration_s: f64,
     /// ΔE_nd, J.
     pub delta_e_nd: f64,
+    /// The controller's Karnopp velocity deadband per shaft, rad/s.
+    pub velocity_deadband_rad_s: [f64; 2],
     /// Control ticks.
     pub ticks: u64,
     /// Time of the first contact, s.
@@ -620,6 +671,10 @@ impl Metrics {
             ve_rate_hz: s.ve_rate_hz(),
             duration_s: s.duration_s,
             delta_e_nd: f64::from(s.controller.delta_e_nd),
+            velocity_deadband_rad_s: [
+                s.controller.velocity_deadband.x.into(),
+                s.controller.velocity_deadband.y.into(),
+            ],
             ticks: 0,
             first_contact_s: None,
             separations: 0,

@@ -1,0 +1,277 @@
+//! `hapbrake sim`: run a scenario in the simulator.
+//!
+//! ```text
+//! hapbrake sim --scenario NAME --controller basic|indirect|direct --ve-rate HZ
+//!     [--duration S] [--config F] [--set key=value]... [--log F.csv] [--plot F.svg] [--json]
+//! ```
+//!
+//! The device, controller, environment and `[sim]` parameters come from the configuration
+//! (the embedded `configs/paper-2007.toml` unless `--config`), with `--set` overrides. The
+//! scenario then applies its preset: `tilted-wall` and `curved-wall` replace the
+//! environment and the hand's path; and, when the controller values come from the embedded
+//! default (no `--config`, no `--set controller.delta_e_nd` / `controller.velocity_deadband`),
+//! the values tuned for the simulated device replace the paper's ΔE_nd = −0.001 J and
+//! 0.02 rad/s deadband (`hapbrake_sim::PRESET_DELTA_E_ND`, `PRESET_VELOCITY_DEADBAND`; see
+//! docs/reproduction.md for why). The JSON summary reports the values used.
+//!
+//! `--log` writes one CSV row per control tick (columns: `hapbrake_sim::scenario::CSV_COLUMNS`).
+//! `--plot` draws the paper's panels with basic and indirect side by side (and direct, when
+//! it is the chosen controller): the other controllers are run on the same scenario.
+
+use std::path::PathBuf;
+
+use clap::Args;
+use hapbrake_core::ControllerKind;
+use hapbrake_sim::scenario::{write_csv, Metrics, Record, Scenario, ScenarioName};
+use hapbrake_sim::SimError;
+use rayon::prelude::*;
+
+use crate::config::Config;
+use crate::plot::{panels_for, render, Column, Table};
+use crate::{CliError, ExitCode};
+
+/// Arguments of `hapbrake sim`.
+#[derive(Args, Debug, Clone)]
+pub struct SimArgs {
+    /// Scenario: sdof-spring, wall-following, tilted-wall, curved-wall.
+    #[arg(long, value_name = "NAME")]
+    pub scenario: String,
+    /// Controller: basic, indirect or direct (default: the configuration's).
+    #[arg(long, value_name = "KIND")]
+    pub controller: Option<String>,
+    /// Virtual-environment update rate, Hz; must divide the control rate (default: the
+    /// configuration's `environment.rate_hz`).
+    #[arg(long = "ve-rate", value_name = "HZ")]
+    pub ve_rate: Option<f64>,
+    /// Simulated duration, s (default: the scenario's, 10 s for the walls).
+    #[arg(long, value_name = "S")]
+    pub duration: Option<f64>,
+    /// Device description (TOML); the paper's device when absent.
+    #[arg(long, value_name = "F")]
+    pub config: Option<PathBuf>,
+    /// Override a configuration value, `key=value` (repeatable), e.g.
+    /// `--set sim.hand.stiffness_n_m=500`.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+    /// Write the per-tick log as CSV.
+    #[arg(long, value_name = "F.csv")]
+    pub log: Option<PathBuf>,
+    /// Draw the paper's panels as SVG (basic and indirect side by side).
+    #[arg(long, value_name = "F.svg")]
+    pub plot: Option<PathBuf>,
+    /// Print the metrics as one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Parse a controller name.
+pub fn parse_kind(s: &str) -> Result<ControllerKind, CliError> {
+    match s {
+        "basic" => Ok(ControllerKind::Basic),
+        "indirect" => Ok(ControllerKind::Indirect),
+        "direct" => Ok(ControllerKind::Direct),
+        other => Err(CliError::new(
+            ExitCode::Usage,
+            format!("--controller {other:?}: expected basic, indirect or direct"),
+        )),
+    }
+}
+
+/// A simulator error as a CLI error (invalid parameters are usage errors).
+pub fn sim_error(e: SimError) -> CliError {
+    let code = match e {
+        SimError::InvalidParameter(_) | SimError::Unreachable { .. } => ExitCode::Usage,
+        _ => ExitCode::Failure,
+    };
+    CliError::new(code, e)
+}
+
+/// Whether the user chose `key` themselves (a `--set` of it, or any `--config` file).
+fn user_chose(key: &str, config: Option<&PathBuf>, sets: &[String]) -> bool {
+    config.is_some()
+        || sets
+            .iter()
+            .any(|s| s.split_once('=').is_some_and(|(k, _)| k.trim() == key))
+}
+
+/// Build the scenario `name` for controller `kind` from a loaded configuration.
+pub fn build_scenario(
+    cfg: &Config,
+    name: ScenarioName,
+    kind: Option<ControllerKind>,
+    ve_rate: Option<f64>,
+    duration: Option<f64>,
+    config_path: Option<&PathBuf>,
+    sets: &[String],
+) -> Result<Scenario, CliError> {
+    let controller = cfg.controller_config(kind);
+    let mut s = Scenario {
+        name,
+        model: cfg.device_model(),
+        controller,
+        environment: cfg.environment(),
+        sim: cfg.sim.clone(),
+        duration_s: 10.0,
+        sdof: Default::default(),
+    };
+    s.apply_preset();
+    if !user_chose("controller.delta_e_nd", config_path, sets) {
+        s.apply_tuned_delta_e_nd();
+    }
+    if !user_chose("controller.velocity_deadband", config_path, sets) {
+        s.apply_tuned_deadband();
+    }
+    if let Some(r) = ve_rate {
+        s.set_ve_rate(r).map_err(sim_error)?;
+    }
+    if let Some(d) = duration {
+        s.duration_s = d;
+    }
+    Ok(s)
+}
+
+/// Run `hapbrake sim`.
+pub fn run(args: SimArgs) -> Result<(), CliError> {
+    let cfg = Config::load(args.config.as_deref(), &args.sets)?;
+    let name: ScenarioName = args.scenario.parse().map_err(sim_error)?;
+    let kind = args.controller.as_deref().map(parse_kind).transpose()?;
+    let scenario = build_scenario(
+        &cfg,
+        name,
+        kind,
+        args.ve_rate,
+        args.duration,
+        args.config.as_ref(),
+        &args.sets,
+    )?;
+    let chosen = scenario.controller.kind;
+    // the other runs the plot needs
+    let mut kinds = vec![chosen];
+    if args.plot.is_some() && name != ScenarioName::SdofSpring {
+        for k in [ControllerKind::Basic, ControllerKind::Indirect] {
+            if !kinds.contains(&k) {
+                kinds.push(k);
+            }
+        }
+    }
+    let runs: Vec<Result<(ControllerKind, Vec<Record>, Metrics), SimError>> = kinds
+        .par_iter()
+        .map(|&k| {
+            let mut s = scenario.clone();
+            s.controller.kind = k;
+            let out = s.run()?;
+            Ok((k, out.records, out.metrics))
+        })
+        .collect();
+    let mut runs = runs
+        .into_iter()
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(sim_error)?;
+    let (_, records, metrics) = runs.remove(0);
+    if let Some(path) = &args.log {
+        let f = std::fs::File::create(path)
+            .map_err(|e| CliError::new(ExitCode::Failure, format!("{}: {e}", path.display())))?;
+        write_csv(std::io::BufWriter::new(f), &records)
+            .map_err(|e| CliError::new(ExitCode::Failure, format!("{}: {e}", path.display())))?;
+    }
+    if let Some(path) = &args.plot {
+        let mut all = vec![(chosen, &records)];
+        all.extend(runs.iter().map(|(k, r, _)| (*k, r)));
+        let order = |k: ControllerKind| match k {
+            ControllerKind::Basic => 0,
+            ControllerKind::Indirect => 1,
+            ControllerKind::Direct => 2,
+        };
+        all.sort_by_key(|(k, _)| order(*k));
+        let wall = scenario.wall_polyline();
+        let columns: Vec<Column> = all
+            .iter()
+            .map(|(k, r)| Column {
+                title: format!("{} interface", k.as_str()),
+                panels: panels_for(
+                    &Table::from_records(r),
+                    (!wall.is_empty()).then(|| wall.clone()),
+                ),
+            })
+            .collect();
+        let title = format!(
+            "{}: VE at {} Hz, ΔE_nd = {} J",
+            name.as_str(),
+            scenario.ve_rate_hz(),
+            scenario.controller.delta_e_nd
+        );
+        std::fs::write(path, render(&title, &columns))
+            .map_err(|e| CliError::new(ExitCode::Failure, format!("{}: {e}", path.display())))?;
+    }
+    if args.json {
+        let text = serde_json::to_string(&metrics)
+            .map_err(|e| CliError::new(ExitCode::Failure, e))?;
+        println!("{text}");
+    } else {
+        print_summary(&metrics);
+    }
+    Ok(())
+}
+
+/// Print metrics as aligned `key  value` lines.
+pub fn print_summary(m: &Metrics) {
+    if let Ok(serde_json::Value::Object(map)) = serde_json::to_value(m) {
+        for (k, v) in map {
+            let shown = match v {
+                serde_json::Value::Number(n) => n
+                    .as_f64()
+                    .map_or_else(|| n.to_string(), |f| format!("{f:.6}")),
+                serde_json::Value::Null => "-".to_string(),
+                other => other.to_string().trim_matches('"').to_string(),
+            };
+            println!("{k:<28} {shown}");
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn presets_yield_to_the_user() {
+        let cfg = Config::paper();
+        let s = build_scenario(
+            &cfg,
+            ScenarioName::WallFollowing,
+            Some(ControllerKind::Indirect),
+            Some(20.0),
+            Some(1.0),
+            None,
+            &[],
+        )
+        .unwrap();
+        assert_eq!(s.controller.delta_e_nd, hapbrake_sim::PRESET_DELTA_E_ND);
+        assert_eq!(s.controller.ve_divider, 50);
+        let sets = vec!["controller.delta_e_nd=-0.01".to_string()];
+        let cfg = Config::load(None, &sets).unwrap();
+        let s = build_scenario(
+            &cfg,
+            ScenarioName::TiltedWall,
+            None,
+            None,
+            None,
+            None,
+            &sets,
+        )
+        .unwrap();
+        assert_eq!(s.controller.delta_e_nd, -0.01);
+        assert_eq!(s.controller.ve_divider, 10);
+        assert!(s.ve_rate_hz() == 100.0);
+        assert!(build_scenario(
+            &cfg,
+            ScenarioName::WallFollowing,
+            None,
+            Some(300.0),
+            None,
+            None,
+            &sets
+        )
+        .is_err());
+    }
+}
