@@ -15,6 +15,9 @@ pub mod config;
 pub mod emulate;
 pub mod rt;
 pub mod run;
+pub mod plot;
+pub mod sim_cmd;
+pub mod sweep;
 
 /// The process exit codes of `hapbrake`; distinct per cause, listed in `hapbrake --help`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]

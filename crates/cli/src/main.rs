@@ -4,7 +4,7 @@
 //! calling `finish(module::run(args))`.
 
 use clap::{Parser, Subcommand};
-use hapbrake_cli::{analyze, finish, run, EXIT_CODES_HELP};
+use hapbrake_cli::{analyze, finish, plot, run, sim_cmd, sweep, EXIT_CODES_HELP};
 
 /// Control, simulate and analyse haptic devices that use electric brakes.
 #[derive(Parser)]
@@ -20,6 +20,12 @@ enum Command {
     Run(run::RunArgs),
     /// Passive-FME analysis of JSON lines on stdin (regions, reference forces, γ, torques).
     Analyze(analyze::AnalyzeArgs),
+    /// Simulate a scenario (the paper's experiments and more): metrics, CSV log, SVG plot.
+    Sim(sim_cmd::SimArgs),
+    /// Run a scenario over a grid of parameter values on all cores; a table of metrics.
+    Sweep(sweep::SweepArgs),
+    /// Draw the paper's panels from `hapbrake sim --log` CSV files as SVG.
+    Plot(plot::PlotArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -27,5 +33,8 @@ fn main() -> std::process::ExitCode {
     match cli.command {
         Command::Run(args) => finish(run::run(args)),
         Command::Analyze(args) => finish(analyze::run(args)),
+        Command::Sim(args) => finish(sim_cmd::run(args)),
+        Command::Sweep(args) => finish(sweep::run(args)),
+        Command::Plot(args) => finish(plot::run(args)),
     }
 }
