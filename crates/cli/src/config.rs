@@ -400,6 +400,30 @@ impl Config {
         }
     }
 
+    /// The device description for the simulator (`[kinematics]`, `[brakes]`, `[encoders]`,
+    /// `[sensors]`).
+    pub fn device_model(&self) -> hapbrake_sim::DeviceModel {
+        hapbrake_sim::DeviceModel {
+            kinematics: self.kinematics(),
+            torque_limit_n_m: self.brakes.torque_limit,
+            gain_n_m_per_a: self.brakes.gain,
+            time_constant_s: self.brakes.time_constant_s,
+            counts_per_rev: self.encoders.counts_per_rev,
+            hand_torque_sensor: self.sensors.hand_torque_sign,
+            hand_force_sensor: self.sensors.hand_force,
+        }
+    }
+
+    /// The safety bounds of the real-time loop (`[loop]`).
+    pub fn safety_limits(&self) -> crate::rt::SafetyLimits {
+        crate::rt::SafetyLimits {
+            workspace_min: vec2(self.rt.workspace_min),
+            workspace_max: vec2(self.rt.workspace_max),
+            max_q_jump_rad: self.rt.max_q_jump_rad as f32,
+            max_consecutive_misses: self.rt.max_consecutive_misses,
+        }
+    }
+
     /// The controller parameters; `kind_override` (e.g. `--controller`) replaces
     /// `controller.kind`.
     pub fn controller_config(&self, kind_override: Option<ControllerKind>) -> ControllerConfig {

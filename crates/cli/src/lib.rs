@@ -13,9 +13,9 @@ use std::fmt;
 pub mod analyze;
 pub mod config;
 pub mod emulate;
+pub mod plot;
 pub mod rt;
 pub mod run;
-pub mod plot;
 pub mod sim_cmd;
 pub mod sweep;
 
