@@ -11,13 +11,14 @@
 # docs/firmware.md; HAPBRAKE_STRICT_F64=1 makes that fail too).
 #
 # Usage: ci/firmware.sh            (from anywhere; needs root or the tools already there)
+#        FIRMWARE_LINT=0 ci/firmware.sh   skips fmt/clippy of the firmware workspace
 # Output: a report on stdout, also in firmware/target/firmware-report.txt.
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 FW="$ROOT/firmware"
 TARGET=thumbv7em-none-eabihf
-TD="$FW/target"
+TD="${FIRMWARE_TARGET_DIR:-$FW/target}"
 OUT="$TD/ci"
 QEMU_TIMEOUT="${QEMU_TIMEOUT:-120}"
 FLASH_LIMIT=16384
@@ -66,6 +67,17 @@ cargo build --locked --profile release-size --target "$TARGET" --target-dir "$TD
 cp "$TD/$TARGET/release-size/footprint" "$OUT/baseline-size.elf"
 step "build (host twin)"
 cargo build --locked --release -p hapbrake-firmware-host --target-dir "$TD"
+if [[ "${FIRMWARE_LINT:-1}" == 1 ]]; then
+    step "fmt + clippy (firmware workspace)"
+    rustfmt --check --edition 2021 src/main.rs src/bin/footprint.rs host/src/main.rs build.rs ||
+        fail "rustfmt --check (firmware)"
+    cargo clippy --locked --target "$TARGET" --target-dir "$TD" --bins -- -D warnings ||
+        fail "clippy (firmware)"
+    cargo clippy --locked --target "$TARGET" --target-dir "$TD" --bins --features baseline -- -D warnings ||
+        fail "clippy (firmware, baseline)"
+    cargo clippy --locked -p hapbrake-firmware-host --target-dir "$TD" -- -D warnings ||
+        fail "clippy (host twin)"
+fi
 
 # ---- run under QEMU --------------------------------------------------------------------
 # -icount shift=0: deterministic, one instruction per ns of virtual time (for the

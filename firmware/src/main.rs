@@ -100,7 +100,7 @@ fn main() -> ! {
     );
     print(&buf);
 
-    let ok = scenario::run(&mut buf, print, |c, s| tick(c, s)).is_ok();
+    let ok = scenario::run(&mut buf, print, tick).is_ok();
 
     // Stack: every tick of every controller on a freshly painted stack; the maximum.
     let mut stack = 0;
