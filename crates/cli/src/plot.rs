@@ -42,14 +42,17 @@ pub struct PlotArgs {
 pub fn run(args: PlotArgs) -> Result<(), CliError> {
     let mut columns = Vec::new();
     for (i, path) in args.logs.iter().enumerate() {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| CliError::new(crate::ExitCode::Failure, format!("{}: {e}", path.display())))?;
+        let text = std::fs::read_to_string(path).map_err(|e| {
+            CliError::new(crate::ExitCode::Failure, format!("{}: {e}", path.display()))
+        })?;
         let table = Table::from_csv(&text).map_err(|e| {
             CliError::new(crate::ExitCode::Usage, format!("{}: {e}", path.display()))
         })?;
         let label = args.labels.get(i).cloned().unwrap_or_else(|| {
-            path.file_name()
-                .map_or_else(|| path.display().to_string(), |n| n.to_string_lossy().into_owned())
+            path.file_name().map_or_else(
+                || path.display().to_string(),
+                |n| n.to_string_lossy().into_owned(),
+            )
         });
         columns.push(Column {
             title: label,
@@ -58,7 +61,10 @@ pub fn run(args: PlotArgs) -> Result<(), CliError> {
     }
     let svg = render(&args.title, &columns);
     std::fs::write(&args.output, svg).map_err(|e| {
-        CliError::new(crate::ExitCode::Failure, format!("{}: {e}", args.output.display()))
+        CliError::new(
+            crate::ExitCode::Failure,
+            format!("{}: {e}", args.output.display()),
+        )
     })?;
     Ok(())
 }
@@ -79,7 +85,9 @@ impl Table {
         let names: Vec<String> = header.split(',').map(|s| s.trim().to_string()).collect();
         for need in ["t", "x", "y"] {
             if !names.iter().any(|n| n == need) {
-                return Err(format!("not a hapbrake log: no column {need:?} in the header"));
+                return Err(format!(
+                    "not a hapbrake log: no column {need:?} in the header"
+                ));
             }
         }
         let mut cols = vec![Vec::new(); names.len()];
@@ -104,7 +112,11 @@ impl Table {
                     "approximate" => 2.0,
                     "active" => 3.0,
                     s => s.parse::<f64>().map_err(|_| {
-                        format!("line {}: column {}: {s:?} is not a number", ln + 2, names[c])
+                        format!(
+                            "line {}: column {}: {s:?} is not a number",
+                            ln + 2,
+                            names[c]
+                        )
                     })?,
                 };
                 cols[c].push(v);
@@ -140,7 +152,9 @@ impl Table {
     fn is_sdof(&self) -> bool {
         // sdof logs have no shaft angles: q1 is all zero and fve_y too
         self.col("q1").is_some_and(|q| q.iter().all(|v| *v == 0.0))
-            && self.col("true_y").is_some_and(|q| q.iter().all(|v| *v == 0.0))
+            && self
+                .col("true_y")
+                .is_some_and(|q| q.iter().all(|v| *v == 0.0))
     }
 }
 
@@ -237,7 +251,13 @@ pub fn panels_for(t: &Table, wall: Option<Vec<(f64, f64)>>) -> Vec<Panel> {
             .iter()
             .zip(y)
             .zip(c)
-            .map(|((x, y), c)| if *c > 0.5 { (*x, *y) } else { (f64::NAN, f64::NAN) })
+            .map(|((x, y), c)| {
+                if *c > 0.5 {
+                    (*x, *y)
+                } else {
+                    (f64::NAN, f64::NAN)
+                }
+            })
             .collect();
         path.push(series("in contact", RED, pts));
     }
@@ -358,7 +378,12 @@ fn fmt_tick(v: f64, step: f64) -> String {
 }
 
 fn bounds(panel: &Panel) -> Option<(f64, f64, f64, f64)> {
-    let mut b = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+    let mut b = (
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+    );
     for s in &panel.series {
         for &(x, y) in &s.points {
             if x.is_finite() && y.is_finite() {
@@ -384,7 +409,9 @@ fn bounds(panel: &Panel) -> Option<(f64, f64, f64, f64)> {
 }
 
 fn esc(s: &str) -> String {
-    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
 }
 
 const COL_W: f64 = 540.0;
@@ -510,8 +537,7 @@ fn draw_panel(s: &mut String, p: &Panel, x0: f64, y0: f64) {
     let _ = writeln!(
         s,
         r#"<clipPath id="c{}_{}"><rect x="{px}" y="{py}" width="{pw}" height="{ph}"/></clipPath>"#,
-        x0 as i64,
-        y0 as i64
+        x0 as i64, y0 as i64
     );
     for se in &p.series {
         let pts = decimate(&se.points, 1200);
@@ -555,7 +581,7 @@ fn draw_panel(s: &mut String, p: &Panel, x0: f64, y0: f64) {
             py + 15.0,
             esc(&se.label)
         );
-        lx += 26.0 + 6.2 * se.label.chars().count() as f64;
+        lx += 30.0 + 6.6 * se.label.chars().count() as f64;
     }
 }
 

@@ -130,6 +130,9 @@ pub fn build_scenario(
     Ok(s)
 }
 
+/// One controller's run: its kind, records and metrics.
+type KindRun = (ControllerKind, Vec<Record>, Metrics);
+
 /// Run `hapbrake sim`.
 pub fn run(args: SimArgs) -> Result<(), CliError> {
     let cfg = Config::load(args.config.as_deref(), &args.sets)?;
@@ -154,7 +157,7 @@ pub fn run(args: SimArgs) -> Result<(), CliError> {
             }
         }
     }
-    let runs: Vec<Result<(ControllerKind, Vec<Record>, Metrics), SimError>> = kinds
+    let runs: Vec<Result<KindRun, SimError>> = kinds
         .par_iter()
         .map(|&k| {
             let mut s = scenario.clone();
@@ -195,7 +198,7 @@ pub fn run(args: SimArgs) -> Result<(), CliError> {
             })
             .collect();
         let title = format!(
-            "{}: VE at {} Hz, ΔE_nd = {} J",
+            "{}: VE at {} Hz, ΔE_nd = {:e} J",
             name.as_str(),
             scenario.ve_rate_hz(),
             scenario.controller.delta_e_nd
@@ -204,8 +207,8 @@ pub fn run(args: SimArgs) -> Result<(), CliError> {
             .map_err(|e| CliError::new(ExitCode::Failure, format!("{}: {e}", path.display())))?;
     }
     if args.json {
-        let text = serde_json::to_string(&metrics)
-            .map_err(|e| CliError::new(ExitCode::Failure, e))?;
+        let text =
+            serde_json::to_string(&metrics).map_err(|e| CliError::new(ExitCode::Failure, e))?;
         println!("{text}");
     } else {
         print_summary(&metrics);
@@ -218,9 +221,9 @@ pub fn print_summary(m: &Metrics) {
     if let Ok(serde_json::Value::Object(map)) = serde_json::to_value(m) {
         for (k, v) in map {
             let shown = match v {
-                serde_json::Value::Number(n) => n
+                serde_json::Value::Number(n) if n.is_f64() => n
                     .as_f64()
-                    .map_or_else(|| n.to_string(), |f| format!("{f:.6}")),
+                    .map_or_else(|| n.to_string(), |f| format!("{f:.6e}")),
                 serde_json::Value::Null => "-".to_string(),
                 other => other.to_string().trim_matches('"').to_string(),
             };

@@ -82,14 +82,22 @@ pub fn parse_range(arg: &str, log_scale: bool) -> Result<Option<Range>, CliError
     let (b, n) = rest
         .split_once(':')
         .ok_or_else(|| bad("a range is from..to:steps"))?;
-    let from: f64 = a.trim().parse().map_err(|_| bad("`from` is not a number"))?;
+    let from: f64 = a
+        .trim()
+        .parse()
+        .map_err(|_| bad("`from` is not a number"))?;
     let to: f64 = b.trim().parse().map_err(|_| bad("`to` is not a number"))?;
-    let steps: usize = n.trim().parse().map_err(|_| bad("`steps` is not a count"))?;
+    let steps: usize = n
+        .trim()
+        .parse()
+        .map_err(|_| bad("`steps` is not a count"))?;
     if !(1..=100_000).contains(&steps) || !from.is_finite() || !to.is_finite() {
         return Err(bad("allowed 1 ≤ steps ≤ 100000 and finite ends"));
     }
     if log_scale && (from == 0.0 || to == 0.0 || from.signum() != to.signum()) {
-        return Err(bad("--log-scale needs both ends non-zero and of the same sign"));
+        return Err(bad(
+            "--log-scale needs both ends non-zero and of the same sign",
+        ));
     }
     let integer = !log_scale
         && [a, b].iter().all(|s| {
@@ -111,7 +119,7 @@ pub fn parse_range(arg: &str, log_scale: bool) -> Result<Option<Range>, CliError
             if integer {
                 format!("{}", v.round() as i64)
             } else {
-                format!("{v:e}")
+                short(v)
             }
         })
         .collect();
@@ -119,6 +127,23 @@ pub fn parse_range(arg: &str, log_scale: bool) -> Result<Option<Range>, CliError
         key: key.trim().to_string(),
         values,
     }))
+}
+
+/// `v` with 6 significant digits, shortest form (`-1e-3`, not `-1.0000000000000002e-3`).
+fn short(v: f64) -> String {
+    let s = format!("{v:.5e}");
+    match s.split_once('e') {
+        Some((m, e)) => {
+            let m = m.trim_end_matches('0').trim_end_matches('.');
+            let x: f64 = format!("{m}e{e}").parse().unwrap_or(v);
+            if (1e-3..1e6).contains(&x.abs()) {
+                format!("{x}")
+            } else {
+                format!("{m}e{e}")
+            }
+        }
+        None => s,
+    }
 }
 
 /// One point of a sweep: its swept values and its scenario.
@@ -202,10 +227,7 @@ pub fn points(args: &SweepArgs) -> Result<Vec<Point>, CliError> {
 }
 
 /// Run scenarios in parallel on the current rayon pool, calling `tick` after each.
-pub fn run_all(
-    scenarios: &[Scenario],
-    tick: impl Fn() + Sync,
-) -> Vec<Result<Metrics, SimError>> {
+pub fn run_all(scenarios: &[Scenario], tick: impl Fn() + Sync) -> Vec<Result<Metrics, SimError>> {
     scenarios
         .par_iter()
         .map(|s| {
@@ -298,13 +320,16 @@ fn print_table(pts: &[Point], rows: &[Value]) {
         for k in TABLE {
             let v = &row[k];
             line.push(match v {
-                Value::Number(n) => n.as_f64().map_or_else(|| n.to_string(), |f| {
-                    if f.fract() == 0.0 && f.abs() < 1e9 {
-                        format!("{f}")
-                    } else {
-                        format!("{f:.4e}")
-                    }
-                }),
+                Value::Number(n) => n.as_f64().map_or_else(
+                    || n.to_string(),
+                    |f| {
+                        if f.fract() == 0.0 && f.abs() < 1e9 {
+                            format!("{f}")
+                        } else {
+                            format!("{f:.4e}")
+                        }
+                    },
+                ),
                 Value::Null => "-".into(),
                 o => o.to_string(),
             });
@@ -347,7 +372,9 @@ mod tests {
         let v: Vec<f64> = r.values.iter().map(|s| s.parse().unwrap()).collect();
         assert!((v[0] + 1e-2).abs() < 1e-12 && (v[4] + 1e-6).abs() < 1e-15);
         assert!((v[2] + 1e-4).abs() < 1e-12);
-        let r = parse_range("sim.sensor.seed=1..4:4", false).unwrap().unwrap();
+        let r = parse_range("sim.sensor.seed=1..4:4", false)
+            .unwrap()
+            .unwrap();
         assert_eq!(r.values, ["1", "2", "3", "4"]);
         assert!(parse_range("a=1", false).unwrap().is_none());
         assert!(parse_range("a=1..2", false).is_err());

@@ -31,6 +31,10 @@ fn main() {
     let out = s.run().unwrap();
     println!("{}", serde_json::to_string_pretty(&out.metrics).unwrap());
     if std::env::var("CSV").is_ok() {
-        hapbrake_sim::scenario::write_csv(std::fs::File::create("/tmp/quick.csv").unwrap(), &out.records).unwrap();
+        hapbrake_sim::scenario::write_csv(
+            std::fs::File::create("/tmp/quick.csv").unwrap(),
+            &out.records,
+        )
+        .unwrap();
     }
 }

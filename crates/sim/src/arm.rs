@@ -233,7 +233,11 @@ mod tests {
             dtdq[i] = 0.5 * qd.dot(dm * qd);
         }
         let c = mdot * qd - dtdq;
-        assert!((c - e.bias).length() < 1e-6 * (1.0 + c.length()), "{c} vs {}", e.bias);
+        assert!(
+            (c - e.bias).length() < 1e-6 * (1.0 + c.length()),
+            "{c} vs {}",
+            e.bias
+        );
     }
 
     #[test]

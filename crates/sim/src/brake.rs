@@ -208,7 +208,11 @@ fn candidate(m: DMat2, w: DMat2, vf: DVec2, pmax: DVec2, set: [Slip; 2]) -> Opti
         }
         [Slip::Stick, s] | [s, Slip::Stick] => {
             // i sticks, j slips with sign s
-            let (i, j) = if set[0] == Slip::Stick { (0, 1) } else { (1, 0) };
+            let (i, j) = if set[0] == Slip::Stick {
+                (0, 1)
+            } else {
+                (1, 0)
+            };
             let pj = -s.sign() * pmax[j];
             let pi = -(vf[i] + wm(i, j) * pj) / wm(i, i);
             if !within(pi, pmax[i]) {

@@ -203,7 +203,10 @@ impl Hand {
     fn schedule(&self, t: f64) -> (f64, f64, f64, f64) {
         let p = &self.p;
         let (d, dd) = if t < self.t_pressed {
-            (-p.start_gap_m + p.approach_speed_m_s * t, p.approach_speed_m_s)
+            (
+                -p.start_gap_m + p.approach_speed_m_s * t,
+                p.approach_speed_m_s,
+            )
         } else {
             (p.press_depth_m, 0.0)
         };
@@ -230,9 +233,10 @@ impl Hand {
         let fnorm = raw
             .dot(f.normal)
             .clamp(-self.p.max_normal_force_n, self.p.max_normal_force_n);
-        let ftan = raw
-            .dot(f.tangent)
-            .clamp(-self.p.max_tangential_force_n, self.p.max_tangential_force_n);
+        let ftan = raw.dot(f.tangent).clamp(
+            -self.p.max_tangential_force_n,
+            self.p.max_tangential_force_n,
+        );
         HandState {
             reference: r,
             force: f.normal * fnorm + f.tangent * ftan,

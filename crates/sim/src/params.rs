@@ -218,7 +218,9 @@ fn check(field: &str, value: f64, ok: bool, allowed: &str) -> Result<(), String>
     if ok && value.is_finite() {
         Ok(())
     } else {
-        Err(format!("sim.{field} = {value} is invalid: allowed {allowed}"))
+        Err(format!(
+            "sim.{field} = {value} is invalid: allowed {allowed}"
+        ))
     }
 }
 

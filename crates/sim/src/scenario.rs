@@ -202,7 +202,10 @@ impl Scenario {
             return Vec::new();
         };
         let h = &self.sim.hand;
-        let (a, b) = (h.path_start_m - 0.02, h.path_start_m + h.path_length_m + 0.02);
+        let (a, b) = (
+            h.path_start_m - 0.02,
+            h.path_start_m + h.path_length_m + 0.02,
+        );
         (0..=100)
             .map(|i| {
                 let p = s.frame(a + (b - a) * f64::from(i) / 100.0).point;
@@ -362,9 +365,7 @@ impl Scenario {
                 arc_m: arc,
                 tau_vec1: out.tau_vec.x.into(),
                 tau_vec2: out.tau_vec.y.into(),
-                tau_vec_sat2: saturate(out.tau_vec, self.controller.torque_limit)
-                    .y
-                    .into(),
+                tau_vec_sat2: saturate(out.tau_vec, self.controller.torque_limit).y.into(),
                 tau_alpha1: out.tau_alpha.x.into(),
                 tau_alpha2: out.tau_alpha.y.into(),
                 tau_cmd1: out.tau_cmd.x.into(),
@@ -443,7 +444,6 @@ impl Scenario {
         Ok(m)
     }
 }
-
 
 /// A run's records and metrics.
 #[derive(Clone, Debug)]
@@ -643,9 +643,10 @@ pub struct Metrics {
     pub alpha_mean: Option<f64>,
     /// Fraction of the contact time brake 2 slips.
     pub brake2_slip_fraction: Option<f64>,
-    /// Mean γ in contact over the first 10 % of the path, degrees.
+    /// Mean γ in contact over the first 10 % of the stretch of wall covered in contact,
+    /// degrees.
     pub gamma_start_deg: Option<f64>,
-    /// Mean γ in contact over the last 10 % of the path, degrees.
+    /// Mean γ in contact over the last 10 % of that stretch, degrees.
     pub gamma_end_deg: Option<f64>,
     /// Arc length reached by the handle along the path (fraction of the path).
     pub path_progress: Option<f64>,
@@ -738,10 +739,12 @@ struct Acc {
     fht: Mean,
     alpha: Mean,
     slip2: Mean,
-    g_start: Mean,
-    g_end: Mean,
+    /// γ (sum, count) in contact per arc-length bin over the path ± 5 cm.
+    g_bins: [(f64, u32); GAMMA_BINS],
     max_arc: f64,
 }
+
+const GAMMA_BINS: usize = 200;
 
 impl Acc {
     fn new(s: &Scenario, path_start: f64, path_len: f64, t_end: f64) -> Acc {
@@ -765,8 +768,7 @@ impl Acc {
             fht: Mean::default(),
             alpha: Mean::default(),
             slip2: Mean::default(),
-            g_start: Mean::default(),
-            g_end: Mean::default(),
+            g_bins: [(0.0, 0); GAMMA_BINS],
             max_arc: f64::NEG_INFINITY,
         }
     }
@@ -810,12 +812,10 @@ impl Acc {
             self.pen.add(r.penetration_m);
             self.vn2.add(r.normal_velocity_m_s * r.normal_velocity_m_s);
             self.slip2.add(r.slip2);
-            if r.gamma_deg.is_finite() && self.path_len > 0.0 {
-                let u = (r.arc_m - self.path_start) / self.path_len;
-                if u <= 0.1 {
-                    self.g_start.add(r.gamma_deg);
-                } else if u >= 0.9 {
-                    self.g_end.add(r.gamma_deg);
+            if r.gamma_deg.is_finite() {
+                if let Some(b) = self.gamma_bin(r.arc_m) {
+                    self.g_bins[b].0 += r.gamma_deg;
+                    self.g_bins[b].1 += 1;
                 }
             }
         }
@@ -827,6 +827,34 @@ impl Acc {
                 self.fht.add(DVec2::new(r.fh_x, r.fh_y).dot(t).abs());
             }
         }
+    }
+
+    fn gamma_bin(&self, arc: f64) -> Option<usize> {
+        let (a, b) = (
+            self.path_start - 0.05,
+            self.path_start + self.path_len + 0.05,
+        );
+        let u = (arc - a) / (b - a);
+        (0.0..1.0)
+            .contains(&u)
+            .then(|| ((u * GAMMA_BINS as f64) as usize).min(GAMMA_BINS - 1))
+    }
+
+    /// Mean γ over the first and the last 10 % of the stretch of wall the handle covered
+    /// in contact (the paper's "around x = 0.06 m" and "around x = 0.18 m").
+    fn gamma_ends(&self) -> (Option<f64>, Option<f64>) {
+        let used: Vec<usize> = (0..GAMMA_BINS).filter(|&i| self.g_bins[i].1 > 0).collect();
+        let (Some(&lo), Some(&hi)) = (used.first(), used.last()) else {
+            return (None, None);
+        };
+        let w = ((hi - lo + 1) / 10).max(1);
+        let mean = |r: std::ops::Range<usize>| {
+            let (s, n) = self.g_bins[r]
+                .iter()
+                .fold((0.0, 0u32), |(s, n), b| (s + b.0, n + b.1));
+            (n > 0).then(|| s / f64::from(n))
+        };
+        (mean(lo..lo + w), mean(hi + 1 - w..hi + 1))
     }
 
     fn finish(
@@ -847,8 +875,9 @@ impl Acc {
         m.mean_abs_fh_t_n = self.fht.get();
         m.alpha_mean = self.alpha.get();
         m.brake2_slip_fraction = self.slip2.get();
-        m.gamma_start_deg = self.g_start.get();
-        m.gamma_end_deg = self.g_end.get();
+        let gamma = self.gamma_ends();
+        let m = &mut self.m;
+        (m.gamma_start_deg, m.gamma_end_deg) = gamma;
         m.path_progress = (self.path_len > 0.0 && self.max_arc.is_finite())
             .then(|| ((self.max_arc - self.path_start) / self.path_len).clamp(0.0, 1.0));
         m.brake_work_j = brake_work;

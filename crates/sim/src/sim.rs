@@ -238,7 +238,10 @@ impl Simulator {
                 )));
             }
         }
-        let tc = params.brake.time_constant_s.unwrap_or(model.time_constant_s);
+        let tc = params
+            .brake
+            .time_constant_s
+            .unwrap_or(model.time_constant_s);
         if !(0.0..=1.0).contains(&tc) {
             return Err(SimError::InvalidParameter(format!(
                 "brakes.time_constant_s = {tc} is invalid: allowed 0 ≤ τ ≤ 1 s"
@@ -367,10 +370,7 @@ impl Simulator {
         }
         self.tick += 1;
         // average brake torque over the period, and the slip fraction
-        self.update_truth(
-            impulse / self.period,
-            slips / f64::from(self.substeps),
-        );
+        self.update_truth(impulse / self.period, slips / f64::from(self.substeps));
         self.measure();
         Ok(self.sensors)
     }
@@ -389,10 +389,7 @@ impl Simulator {
         for i in 0..2 {
             self.brakes[i].advance(self.decay[i]);
         }
-        let pmax = DVec2::new(
-            self.brakes[0].capacity * dt,
-            self.brakes[1].capacity * dt,
-        );
+        let pmax = DVec2::new(self.brakes[0].capacity * dt, self.brakes[1].capacity * dt);
         let fs = solve_with_inverse(e.mass, w, v_free, pmax, self.slip);
         if !fs.exact {
             self.truth.inexact_steps += 1;
