@@ -252,6 +252,9 @@ pub struct LoopConfig {
     /// Pin the real-time thread to this CPU.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub cpu: Option<usize>,
+    /// Hold `/dev/cpu_dma_latency` at 0 during the run (idle CPUs poll, never halt).
+    #[serde(default)]
+    pub cpu_dma_latency_zero: bool,
     /// Release the brakes after this many consecutive missed deadlines.
     pub max_consecutive_misses: u32,
     /// Lower workspace bound of the handle, m.

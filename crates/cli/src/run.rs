@@ -243,13 +243,14 @@ where
     } else {
         cfg.rt.busy_wait_us
     };
-    let rt_status = if args.no_rt {
-        sched::RtStatus::default()
+    let (rt_status, _rt_guard) = if args.no_rt {
+        (sched::RtStatus::default(), sched::RtGuard::default())
     } else {
         sched::apply(&sched::RtRequest {
             mlockall: cfg.rt.mlockall,
             fifo_priority: Some(cfg.rt.sched_fifo_priority),
             cpu: cfg.rt.cpu,
+            cpu_dma_latency_zero: cfg.rt.cpu_dma_latency_zero,
         })
     };
     for w in &rt_status.warnings {

@@ -17,6 +17,16 @@ pub struct RtRequest {
     pub fifo_priority: Option<u8>,
     /// Pin the calling thread to this CPU.
     pub cpu: Option<usize>,
+    /// Hold `/dev/cpu_dma_latency` at 0 µs while the returned [`RtGuard`] lives, so that
+    /// idle CPUs poll instead of halting (a halted vCPU wakes tens to hundreds of µs late).
+    pub cpu_dma_latency_zero: bool,
+}
+
+/// Keeps process-wide real-time settings in force while it lives (the
+/// `/dev/cpu_dma_latency` request ends when its file is closed).
+#[derive(Debug, Default)]
+pub struct RtGuard {
+    _dma_latency: Option<std::fs::File>,
 }
 
 /// What was obtained (reported in the JSON summary).
@@ -28,13 +38,32 @@ pub struct RtStatus {
     pub sched_fifo_priority: Option<u8>,
     /// The CPU the thread is pinned to, if any.
     pub cpu: Option<usize>,
+    /// `/dev/cpu_dma_latency` is held at 0.
+    pub cpu_dma_latency_zero: bool,
     /// One line per refused request.
     pub warnings: Vec<String>,
 }
 
 /// Apply `req` to the calling thread (and, for `mlockall`, the process).
-pub fn apply(req: &RtRequest) -> RtStatus {
+pub fn apply(req: &RtRequest) -> (RtStatus, RtGuard) {
     let mut st = RtStatus::default();
+    let mut guard = RtGuard::default();
+    if req.cpu_dma_latency_zero {
+        use std::io::Write;
+        let opened = std::fs::OpenOptions::new()
+            .write(true)
+            .open("/dev/cpu_dma_latency")
+            .and_then(|mut f| f.write_all(&0i32.to_ne_bytes()).map(|()| f));
+        match opened {
+            Ok(f) => {
+                guard._dma_latency = Some(f);
+                st.cpu_dma_latency_zero = true;
+            }
+            Err(e) => st.warnings.push(format!(
+                "cannot hold /dev/cpu_dma_latency at 0 ({e}); idle CPUs may wake late"
+            )),
+        }
+    }
     if req.mlockall {
         use nix::sys::mman::{mlockall, MlockAllFlags};
         match mlockall(MlockAllFlags::MCL_CURRENT | MlockAllFlags::MCL_FUTURE) {
@@ -69,7 +98,7 @@ pub fn apply(req: &RtRequest) -> RtStatus {
             )),
         }
     }
-    st
+    (st, guard)
 }
 
 fn set_fifo(prio: u8) -> Result<(), String> {

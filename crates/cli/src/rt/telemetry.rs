@@ -206,7 +206,7 @@ pub fn format_row(line: &mut String, s: &Sample, contact: bool) {
     let o = &s.out;
     let _ = write!(
         line,
-        "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},",
+        "{:.6},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},",
         s.t_ns as f64 * 1e-9,
         o.position.x,
         o.position.y,
