@@ -1,0 +1,127 @@
+//! The real-time loop of `hapbrake run` allocates nothing per tick: a counting
+//! `#[global_allocator]` (per thread, only while armed) around `run_loop` with the
+//! simulated device (the `--backend sim` device), the real ring buffer and the timing
+//! histograms — thousands of ticks on the mock clock, and a short run on the real clock
+//! with its `clock_nanosleep` and busy-wait.
+
+// A global allocator is `unsafe impl` by definition; this file has no other unsafe code.
+#![allow(unsafe_code)]
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::sync::atomic::AtomicBool;
+
+use hapbrake_cli::config::Config;
+use hapbrake_cli::rt::{
+    self, run_loop, Clock, ExitReason, LoopParams, MockClock, MonotonicClock, Schedule, TimingStats,
+};
+use hapbrake_core::Device;
+
+struct Counting;
+
+thread_local! {
+    static ARMED: Cell<bool> = const { Cell::new(false) };
+    static COUNT: Cell<u64> = const { Cell::new(0) };
+}
+
+fn note() {
+    if ARMED.try_with(Cell::get).unwrap_or(false) {
+        let _ = COUNT.try_with(|c| c.set(c.get() + 1));
+    }
+}
+
+// SAFETY: every method forwards to `System` unchanged; the counting touches only
+// const-initialised thread-locals without destructors, which never allocate.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        note();
+        // SAFETY: forwarded with the caller's guarantees.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        note();
+        // SAFETY: forwarded with the caller's guarantees.
+        unsafe { System.alloc_zeroed(layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        note();
+        // SAFETY: forwarded with the caller's guarantees.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: forwarded with the caller's guarantees.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// Allocations made by `f` on this thread.
+fn count<R>(f: impl FnOnce() -> R) -> (R, u64) {
+    COUNT.with(|c| c.set(0));
+    ARMED.with(|a| a.set(true));
+    let r = f();
+    ARMED.with(|a| a.set(false));
+    (r, COUNT.with(Cell::get))
+}
+
+fn loop_allocations<C: Clock>(clock: &mut C, ticks: u64) -> (ExitReason, u64, u64) {
+    let cfg = Config::load(None, &[]).unwrap();
+    let env = cfg.environment();
+    let sim =
+        hapbrake_sim::Simulator::new(cfg.device_model(), cfg.sim.clone(), &env, 0.001).unwrap();
+    let mut dev = hapbrake_sim::SimDevice::new(sim);
+    dev.configure().unwrap();
+    dev.activate().unwrap();
+    let mut ctrl = cfg.build_controller(None).unwrap();
+    // A buffer larger than the run: the consumer is read after the loop.
+    let (mut tx, mut rx, _dropped) = rt::channel(ticks as usize + 16);
+    let mut stats = TimingStats::default();
+    let stop = AtomicBool::new(false);
+    let params = LoopParams {
+        period_ns: 1_000_000,
+        max_ticks: Some(ticks),
+        schedule: Schedule::Absolute,
+        limits: cfg.safety_limits(),
+    };
+    let (outcome, allocs) = count(|| {
+        run_loop(
+            &mut dev, &mut ctrl, clock, &params, &stop, &mut tx, &mut stats,
+        )
+    });
+    let mut received = 0;
+    while rx.pop().is_ok() {
+        received += 1;
+    }
+    assert_eq!(received, outcome.ticks);
+    (outcome.reason, outcome.ticks, allocs)
+}
+
+#[test]
+fn run_loop_allocates_nothing_on_the_mock_clock() {
+    // The counter works: a Vec allocates.
+    assert!(count(|| std::hint::black_box(vec![1u8; 8])).1 > 0);
+    let mut clock = MockClock::new(0).with_tick_cost(100);
+    let (reason, ticks, allocs) = loop_allocations(&mut clock, 5000);
+    assert_eq!(reason, ExitReason::Completed);
+    assert_eq!(ticks, 5000);
+    assert_eq!(allocs, 0, "allocations in {ticks} ticks");
+}
+
+#[test]
+fn run_loop_allocates_nothing_on_the_real_clock() {
+    let mut clock = MonotonicClock::new(20_000);
+    let (reason, ticks, allocs) = loop_allocations(&mut clock, 200);
+    // On a loaded machine a burst of missed deadlines may end the run early; either way
+    // the loop must not have allocated.
+    assert!(
+        matches!(
+            reason,
+            ExitReason::Completed | ExitReason::Fault(rt::Fault::DeadlineMisses { .. })
+        ),
+        "{reason:?}"
+    );
+    assert!(ticks > 0);
+    assert_eq!(allocs, 0, "allocations in {ticks} ticks");
+}
