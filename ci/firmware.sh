@@ -142,7 +142,7 @@ if [[ -n "$nop_ticks" ]]; then
     say "instructions executed (QEMU -icount, not cycles): libm::sincosf $(insns "$trig" 1000) per call"
     while read -r kind steps total max; do
         say "  step ${kind}: $(insns "$total" "$steps") per step (mean of ${steps}), max $(insns "$max" 1) (±40)"
-    done < <(sed -n 's/^C step kind=\([a-z]*\) steps=\([0-9]*\) systicks_total=\([0-9]*\) systicks_max=\([0-9]*\)$/\1 \2 \3 \4/p' "$OUT/firmware.out")
+    done < <(sed -n 's/^C step kind=\([a-z-]*\) steps=\([0-9]*\) systicks_total=\([0-9]*\) systicks_max=\([0-9]*\)$/\1 \2 \3 \4/p' "$OUT/firmware.out")
 fi
 say ""
 say "largest symbols of the footprint probe (opt-level 3), bytes:"

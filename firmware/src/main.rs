@@ -2,7 +2,8 @@
 //!
 //! Target `thumbv7em-none-eabihf` (hardware single-precision FPU), board ARM MPS2-AN386
 //! as modelled by `qemu-system-arm -machine mps2-an386 -cpu cortex-m4`. It runs the
-//! basic, indirect and direct controllers of the paper's experiment on the synthesised
+//! basic, indirect and direct controllers of the paper's experiment (and the indirect one
+//! with the simulator's tuned deadband and ΔE_nd) on the synthesised
 //! sensor data of [`scenario`] (the same module the host check and the benchmarks use),
 //! prints the results over semihosting and exits through semihosting with status 0
 //! (1 on a panic or a hard fault).
@@ -24,6 +25,8 @@
 #![no_std]
 #![no_main]
 
+// Shared with the host twin and the benchmarks, which use parts the firmware does not.
+#[allow(dead_code)]
 mod scenario;
 
 use core::fmt::Write as _;
@@ -104,8 +107,8 @@ fn main() -> ! {
 
     // Stack: every tick of every controller on a freshly painted stack; the maximum.
     let mut stack = 0;
-    for kind in scenario::KINDS {
-        let mut c = scenario::controller(kind);
+    for run in scenario::RUNS {
+        let mut c = scenario::controller_with(run.config);
         for k in 0..scenario::TICKS {
             let s = scenario::sensors(k);
             let (o, used) = stack_high_water(|| tick(&mut c, &s));
@@ -148,8 +151,8 @@ fn main() -> ! {
         buf.clear();
         let _ = write!(buf, "C sincosf calls=1000 systicks={trig}");
         print(&buf);
-        for kind in scenario::KINDS {
-            let mut c = scenario::controller(kind);
+        for run in scenario::RUNS {
+            let mut c = scenario::controller_with(run.config);
             let mut total = 0u64;
             let mut max = 0u32;
             for k in 0..scenario::TICKS {
@@ -162,7 +165,7 @@ fn main() -> ! {
             let _ = write!(
                 buf,
                 "C step kind={} steps={} systicks_total={total} systicks_max={max}",
-                kind.as_str(),
+                run.label,
                 scenario::TICKS
             );
             print(&buf);

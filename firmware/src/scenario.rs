@@ -43,11 +43,65 @@ pub const COUNTS_PER_REV: Real = 16384.0;
 /// Print one `T` record every this many ticks.
 pub const PRINT_EVERY: u32 = 50;
 
-/// The three controllers, in the order the scenario runs them.
+/// The three controllers.
 pub const KINDS: [ControllerKind; 3] = [
     ControllerKind::Basic,
     ControllerKind::Indirect,
     ControllerKind::Direct,
+];
+
+/// Velocity deadband of the simulator's tuned presets, rad/s (`hapbrake_sim::scenario::
+/// PRESET_VELOCITY_DEADBAND`): 1.3 encoder counts per tick.
+pub const TUNED_DEADBAND: Real = 0.5;
+/// ΔE_nd of the simulator's tuned presets, J (`PRESET_DELTA_E_ND`).
+pub const TUNED_DELTA_E_ND: Real = -1.0e-6;
+
+/// One run of the scenario: a label and the controller's configuration.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Run {
+    /// Printed at the start of each record.
+    pub label: &'static str,
+    /// The controller's configuration.
+    pub config: ControllerConfig,
+}
+
+/// The runs, in order: the paper's configuration with each controller, then the indirect
+/// controller with the simulator's tuned deadband and ΔE_nd. With the paper's 0.02 rad/s
+/// deadband every shaft that moved one count slips, the region test sees the same
+/// velocity as the energy observer, and eq. 16 never lowers α on this open-loop data;
+/// with 0.5 rad/s a one-count shaft is stuck, and α < 1 on many ticks, so the tuned run
+/// makes the comparison cover eq. 16's arithmetic too.
+pub const RUNS: [Run; 4] = [
+    Run {
+        label: "basic",
+        config: ControllerConfig {
+            kind: ControllerKind::Basic,
+            ..ControllerConfig::PAPER
+        },
+    },
+    Run {
+        label: "indirect",
+        config: ControllerConfig {
+            kind: ControllerKind::Indirect,
+            ..ControllerConfig::PAPER
+        },
+    },
+    Run {
+        label: "direct",
+        config: ControllerConfig {
+            kind: ControllerKind::Direct,
+            ..ControllerConfig::PAPER
+        },
+    },
+    Run {
+        label: "indirect-tuned",
+        config: ControllerConfig {
+            kind: ControllerKind::Indirect,
+            delta_e_nd: TUNED_DELTA_E_ND,
+            velocity_deadband: Vec2::new(TUNED_DEADBAND, TUNED_DEADBAND),
+            ..ControllerConfig::PAPER
+        },
+    },
 ];
 
 /// The handle path in task space at time `t` (s), m.
@@ -116,20 +170,24 @@ pub fn sensors(k: u32) -> Sensors {
 
 /// The controller of the scenario: the paper's configuration with controller `kind`.
 pub fn controller(kind: ControllerKind) -> Controller<CoupledTendon, PlaneWall> {
-    let cfg = ControllerConfig {
+    controller_with(ControllerConfig {
         kind,
         ..ControllerConfig::PAPER
-    };
+    })
+}
+
+/// The scenario's device and wall with configuration `cfg`.
+pub fn controller_with(cfg: ControllerConfig) -> Controller<CoupledTendon, PlaneWall> {
     match Controller::new(CoupledTendon::PAPER, PlaneWall::paper(), cfg) {
         Ok(c) => c,
-        // PAPER is valid (the core's tests check it); a broken core config is a bug.
+        // PAPER and RUNS are valid (checked by every run); a failure is a bug here.
         Err(_) => unreachable_config(),
     }
 }
 
 #[cold]
 fn unreachable_config() -> ! {
-    panic!("ControllerConfig::PAPER failed validation")
+    panic!("the scenario's controller configuration failed validation")
 }
 
 /// A 64-bit FNV-1a digest over the bits of every tick's outputs, and counts of what the
@@ -200,36 +258,30 @@ pub const FIELDS: [&str; 9] = [
     "tau1", "tau2", "alpha", "energy", "energy_n", "fvec_x", "fvec_y", "y", "gamma",
 ];
 
-/// Write one `T` record: `T <kind> <tick> <name>=<hex bits>/<decimal> ...`.
+/// Write one `T` record: `T <label> <tick> <name>=<hex bits>/<decimal> ...`.
 pub fn write_record<W: core::fmt::Write>(
     w: &mut W,
-    kind: ControllerKind,
+    label: &str,
     o: &TickOutput,
 ) -> core::fmt::Result {
-    write!(
-        w,
-        "T {} {} region={}",
-        kind.as_str(),
-        o.tick,
-        o.region.as_str()
-    )?;
+    write!(w, "T {} {} region={}", label, o.tick, o.region.as_str())?;
     for (name, v) in FIELDS.iter().zip(record_values(o)) {
         write!(w, " {}={:08x}/{:e}", name, v.to_bits(), v)?;
     }
     Ok(())
 }
 
-/// Write the `D` record closing one controller's run: digest and tick count.
+/// Write the `D` record closing one run: digest, tick count and what the ticks did.
 pub fn write_digest<W: core::fmt::Write>(
     w: &mut W,
-    kind: ControllerKind,
+    label: &str,
     d: Digest,
     ticks: u32,
 ) -> core::fmt::Result {
     write!(
         w,
         "D {} ticks={} digest={:016x} contact={} alpha_below_1={} regions(none,full,approximate,active)={},{},{},{}",
-        kind.as_str(),
+        label,
         ticks,
         d.hash,
         d.contact,
@@ -250,20 +302,20 @@ where
     L: FnMut(&B),
     S: FnMut(&mut Controller<CoupledTendon, PlaneWall>, &Sensors) -> TickOutput,
 {
-    for kind in KINDS {
-        let mut c = controller(kind);
+    for run in RUNS {
+        let mut c = controller_with(run.config);
         let mut d = Digest::default();
         for k in 0..TICKS {
             let o = step(&mut c, &sensors(k));
             d.add(&o);
             if k % PRINT_EVERY == 0 || k + 1 == TICKS {
                 buf.clear();
-                write_record(buf, kind, &o)?;
+                write_record(buf, run.label, &o)?;
                 line(buf);
             }
         }
         buf.clear();
-        write_digest(buf, kind, d, TICKS)?;
+        write_digest(buf, run.label, d, TICKS)?;
         line(buf);
     }
     Ok(())

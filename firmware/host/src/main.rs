@@ -147,10 +147,10 @@ fn compare(path: &str) -> ExitCode {
     }
     if differ == 0 {
         println!(
-            "firmware vs host: bit-identical ({} T/D lines, digests of all {} ticks x {} controllers equal)",
+            "firmware vs host: bit-identical ({} T/D lines, digests of all {} ticks x {} runs equal)",
             host.len(),
             scenario::TICKS,
-            scenario::KINDS.len()
+            scenario::RUNS.len()
         );
     } else {
         println!(
