@@ -1040,7 +1040,6 @@ mod tests {
                 "controller.velocity_deadband[0]",
                 "-1",
             ),
-            ("controller.kind=direct", "sensors.hand_force", "false"),
             ("loop.busy_wait_us=1000", "loop.busy_wait_us", "1000"),
             (
                 "loop.sched_fifo_priority=100",
@@ -1068,6 +1067,19 @@ mod tests {
                 "{set}: {e}"
             );
         }
+    }
+
+    #[test]
+    fn direct_needs_a_hand_force_sensor() {
+        let e = err(&["controller.kind=direct", "sensors.hand_force=false"]);
+        assert!(e.contains("sensors.hand_force = false"), "{e}");
+        let c = load(&["sensors.hand_force=false"]).unwrap();
+        let e = c
+            .build_controller(Some(ControllerKind::Direct))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("sensors.hand_force"), "{e}");
+        load(&["controller.kind=direct"]).unwrap();
     }
 
     #[test]
