@@ -213,6 +213,8 @@ pub struct Controller<K, E> {
     tick: u64,
     prev_x: Option<Vec2>,
     held: Contact,
+    /// Ticks until the environment is sampled again (0: this tick).
+    ve_countdown: u32,
     observer: EnergyObserver,
 }
 
@@ -227,6 +229,7 @@ impl<K: Kinematics, E: Environment> Controller<K, E> {
             tick: 0,
             prev_x: None,
             held: Contact::default(),
+            ve_countdown: 0,
             observer: EnergyObserver::new(0.0, 0.0),
         })
     }
@@ -256,6 +259,7 @@ impl<K: Kinematics, E: Environment> Controller<K, E> {
         self.tick = 0;
         self.prev_x = None;
         self.held = Contact::default();
+        self.ve_countdown = 0;
         self.observer = EnergyObserver::new(0.0, 0.0);
     }
 
@@ -277,7 +281,7 @@ impl<K: Kinematics, E: Environment> Controller<K, E> {
             return self.release(out, StepFault::NonFiniteSensor);
         }
         // 1. measure
-        let x = self.kin.position(s.q);
+        let (x, j) = self.kin.evaluate(s.q);
         let dx = self.observer.observe(x);
         let v = match self.prev_x {
             Some(_) => dx / self.cfg.period_s,
@@ -289,14 +293,15 @@ impl<K: Kinematics, E: Environment> Controller<K, E> {
         out.energy = self.observer.energy();
         out.energy_n = self.observer.energy_n();
         // 2. the virtual environment at its own rate, held in between
-        if k.checked_rem(u64::from(self.cfg.ve_divider)) == Some(0) {
+        if self.ve_countdown == 0 {
             self.held = self.env.evaluate(x, v);
             out.ve_updated = true;
+            self.ve_countdown = self.cfg.ve_divider;
         }
+        self.ve_countdown = self.ve_countdown.saturating_sub(1);
         out.contact = self.held;
         out.f_ve = self.held.force;
-        let j = self.kin.jacobian(s.q);
-        let jit = match self.kin.jacobian_inv_t(s.q) {
+        let jit = match crate::kinematics::inverse_transpose(j) {
             Ok(m) => m,
             Err(e) => return self.release(out, StepFault::Singular(e)),
         };

@@ -6,20 +6,28 @@
 //! each brake available, or none; the available reference forces span the *passive FME*.
 //!
 //! For a desired force `F_d` at handle velocity `v`:
-//! - **active** (non-displayable): `F_d · v > 0` — the force would do work on the hand;
-//!   every brake is released;
 //! - **full**: `τ_d = Jᵀ F_d` already satisfies the passive constraint, so `F_d` is shown
 //!   exactly;
-//! - **approximate**: otherwise, the available reference force nearest in angle to `F_d`
-//!   is used alone, scaled so that its component along `F_d` equals `F_d` (Fig. 2,
-//!   `F_cn = F_d`); the angle between them is the approximation angle γ;
-//! - **none**: `F_d = 0`, or no available reference force has a positive component along
-//!   `F_d`: nothing useful can be shown and the brakes are released.
+//! - **approximate**: otherwise, if some available reference force has a positive
+//!   component along `F_d`: the one nearest in angle to `F_d` is used alone, scaled so
+//!   that its component along `F_d` equals `F_d` (Fig. 2, `F_cn = F_d`); the angle between
+//!   them is the approximation angle γ;
+//! - **active** (non-displayable): nothing available has a positive component along
+//!   `F_d`, and `F_d · v > 0` — the force would do work on the hand; brakes released;
+//! - **none**: `F_d = 0`, or nothing is available for another reason (e.g. both shafts
+//!   stuck with no hand-torque reading); brakes released.
+//!
+//! Where this departs from a literal reading of Fig. 1: the paper calls every `F_d` with
+//! `F_d · v > 0` non-displayable, but its own pullback analysis (Sec. III, Fig. 2b and
+//! eq. 12: `F_vec_n(k−1)·v_n(k) < 0` during restoration) has brake 2 displaying `R2−`
+//! while the handle leaves the wall, i.e. while `F_d · v > 0`. Every available reference
+//! force opposes the motion (`R · v = s_i q̇_i ≤ 0`), so displaying one is passive whatever
+//! the sign of `F_d · v`; the label *active* is kept for the desired forces that nothing
+//! can display, and the 4-step algorithm's step 1 ("compute f_vec according to the passive
+//! constraint") is what the controller does.
 //!
 //! The velocity used for the active test is `J q̇` with the stuck shafts' velocities set to
-//! zero, so that the regions agree with the per-shaft passive constraint: a slipping shaft
-//! with `τ_di q̇_i > 0` is exactly what makes `F_d · v > 0` possible, so *active* and *full*
-//! never overlap.
+//! zero, so that it agrees with the per-shaft passive constraint.
 //!
 //! Panic contract: total; non-finite inputs give [`Region::None`] and zero torque.
 
@@ -65,7 +73,8 @@ pub enum Region {
     Full,
     /// Displayed approximately, by one reference force at angle γ.
     Approximate,
-    /// Non-displayable: `F_d · v > 0`.
+    /// Non-displayable: `F_d · v > 0` and no available reference force has a positive
+    /// component along `F_d`.
     Active,
     /// Nothing to display (zero desired force) or nothing available to display it.
     #[default]
@@ -168,12 +177,6 @@ pub fn approximate(input: &FmeInput, f_d: Vec2) -> Approximation {
     if !(fd2 > 0.0) || !fd2.is_finite() {
         return none;
     }
-    if f_d.dot(input.slip_velocity()) > 0.0 {
-        return Approximation {
-            region: Region::Active,
-            ..none
-        };
-    }
     let tau_d = input.j.transpose() * f_d;
     let h = input.hand_torque;
     let full = achievable(tau_d.x, input.qdot.x, h.map(|t| t.x), input.deadband.x)
@@ -206,7 +209,12 @@ pub fn approximate(input: &FmeInput, f_d: Vec2) -> Approximation {
         }
     }
     let Some((i, s, r, cos)) = best else {
-        return none;
+        let region = if f_d.dot(input.slip_velocity()) > 0.0 {
+            Region::Active
+        } else {
+            Region::None
+        };
+        return Approximation { region, ..none };
     };
     // Scale so that the component along F_d equals F_d: F_c = R |F_d|² / (R·F_d).
     let scale = fd2 / r.dot(f_d);

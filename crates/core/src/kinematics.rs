@@ -39,6 +39,12 @@ pub trait Kinematics {
     fn jacobian_inv_t(&self, q: Vec2) -> Result<Mat2, Singular> {
         inverse_transpose(self.jacobian(q))
     }
+
+    /// Position (m) and `J` (m/rad) together; implementations share the trigonometry, so
+    /// a control tick evaluates each sine and cosine once.
+    fn evaluate(&self, q: Vec2) -> (Vec2, Mat2) {
+        (self.position(q), self.jacobian(q))
+    }
 }
 
 impl<K: Kinematics + ?Sized> Kinematics for &K {
@@ -50,6 +56,9 @@ impl<K: Kinematics + ?Sized> Kinematics for &K {
     }
     fn jacobian_inv_t(&self, q: Vec2) -> Result<Mat2, Singular> {
         (**self).jacobian_inv_t(q)
+    }
+    fn evaluate(&self, q: Vec2) -> (Vec2, Mat2) {
+        (**self).evaluate(q)
     }
 }
 
@@ -108,18 +117,22 @@ impl TwoLink {
 
 impl Kinematics for TwoLink {
     fn position(&self, q: Vec2) -> Vec2 {
-        let t = self.joint_angles(q);
-        planar_position(self.l1, self.l2, t.x, t.x + t.y)
+        self.evaluate(q).0
     }
 
     fn jacobian(&self, q: Vec2) -> Mat2 {
+        self.evaluate(q).1
+    }
+
+    fn evaluate(&self, q: Vec2) -> (Vec2, Mat2) {
         let t = self.joint_angles(q);
-        let (s1, c1) = libm::sincosf(t.x);
-        let (s12, c12) = libm::sincosf(t.x + t.y);
+        let (s1, c1) = crate::trig::sincos(t.x);
+        let (s12, c12) = crate::trig::sincos(t.x + t.y);
+        let p = Vec2::new(self.l1 * c1 + self.l2 * c12, self.l1 * s1 + self.l2 * s12);
         // ∂x/∂θ (the transpose of the inverse of eq. 3), then the chain rule for the ratios.
         let j1 = Vec2::new(-self.l1 * s1 - self.l2 * s12, self.l1 * c1 + self.l2 * c12);
         let j2 = Vec2::new(-self.l2 * s12, self.l2 * c12);
-        Mat2::from_cols(j1 * self.ratio.x, j2 * self.ratio.y)
+        (p, Mat2::from_cols(j1 * self.ratio.x, j2 * self.ratio.y))
     }
 }
 
@@ -164,35 +177,41 @@ impl CoupledTendon {
 
     /// Eq. 18 as printed: J with respect to (θ1, θB2), m/rad.
     pub fn jacobian_eq18(&self, q: Vec2) -> Mat2 {
+        self.evaluate_eq18(q).1
+    }
+
+    /// Position (m) and eq. 18's J (m/rad) from one evaluation of the trigonometry.
+    fn evaluate_eq18(&self, q: Vec2) -> (Vec2, Mat2) {
         let t = self.joint_angles(q);
-        let (s1, c1) = libm::sincosf(t.x);
-        let (sc, cc) = libm::sincosf((1.0 - self.k2) * t.x + self.k2 * q.y);
-        Mat2::from_cols(
+        let (s1, c1) = crate::trig::sincos(t.x);
+        // θ1 + θ2 = (1 − k2)θ1 + k2 θB2
+        let (sc, cc) = crate::trig::sincos((1.0 - self.k2) * t.x + self.k2 * q.y);
+        let p = Vec2::new(self.l1 * c1 + self.l2 * cc, self.l1 * s1 + self.l2 * sc);
+        let j = Mat2::from_cols(
             Vec2::new(
                 -self.l1 * s1 - self.l2 * (1.0 - self.k2) * sc,
                 self.l1 * c1 + self.l2 * (1.0 - self.k2) * cc,
             ),
             Vec2::new(-self.k2 * self.l2 * sc, self.k2 * self.l2 * cc),
-        )
+        );
+        (p, j)
     }
 }
 
 impl Kinematics for CoupledTendon {
     fn position(&self, q: Vec2) -> Vec2 {
-        let t = self.joint_angles(q);
-        planar_position(self.l1, self.l2, t.x, t.x + t.y)
+        self.evaluate_eq18(q).0
     }
 
     fn jacobian(&self, q: Vec2) -> Mat2 {
-        let j = self.jacobian_eq18(q);
-        Mat2::from_cols(j.x_axis * self.k1, j.y_axis)
+        self.evaluate(q).1
     }
-}
 
-fn planar_position(l1: Real, l2: Real, a1: Real, a12: Real) -> Vec2 {
-    let (s1, c1) = libm::sincosf(a1);
-    let (s12, c12) = libm::sincosf(a12);
-    Vec2::new(l1 * c1 + l2 * c12, l1 * s1 + l2 * s12)
+    fn evaluate(&self, q: Vec2) -> (Vec2, Mat2) {
+        // the chain rule ∂θ1/∂θB1 = k1 turns eq. 18 into brake-shaft coordinates
+        let (p, j) = self.evaluate_eq18(q);
+        (p, Mat2::from_cols(j.x_axis * self.k1, j.y_axis))
+    }
 }
 
 /// Either of the kinematic models, for callers that choose one at run time.
@@ -215,6 +234,12 @@ impl Kinematics for AnyKinematics {
         match self {
             AnyKinematics::TwoLink(k) => k.jacobian(q),
             AnyKinematics::CoupledTendon(k) => k.jacobian(q),
+        }
+    }
+    fn evaluate(&self, q: Vec2) -> (Vec2, Mat2) {
+        match self {
+            AnyKinematics::TwoLink(k) => k.evaluate(q),
+            AnyKinematics::CoupledTendon(k) => k.evaluate(q),
         }
     }
 }
@@ -251,8 +276,8 @@ mod tests {
         let (l1, l2) = (0.15, 0.12);
         let arm = TwoLink::new(l1, l2);
         let (t1, t2): (Real, Real) = (0.6, 1.1);
-        let (s1, c1) = libm::sincosf(t1);
-        let (s12, c12) = libm::sincosf(t1 + t2);
+        let (s1, c1) = crate::trig::sincos(t1);
+        let (s12, c12) = crate::trig::sincos(t1 + t2);
         let s2 = libm::sinf(t2);
         let d = l1 * l2 * s2;
         let paper = Mat2::from_cols(

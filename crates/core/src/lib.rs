@@ -56,6 +56,7 @@ pub mod fme;
 pub mod guard;
 pub mod kinematics;
 pub mod sdof;
+pub mod trig;
 
 /// The scalar type of the control math (see the crate doc for why `f32`).
 pub type Real = f32;

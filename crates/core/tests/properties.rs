@@ -16,6 +16,10 @@ use hapbrake_core::sdof::Sdof;
 use hapbrake_core::{AnyKinematics, CoupledTendon, Kinematics, PlaneWall, Sensors, TwoLink};
 use proptest::prelude::*;
 
+fn libm_cos(x: f32) -> f32 {
+    (x as f64).cos() as f32
+}
+
 fn opposite(a: f32, b: f32) -> bool {
     (a > 0.0 && b < 0.0) || (a < 0.0 && b > 0.0)
 }
@@ -104,31 +108,42 @@ proptest! {
         let tau_d = inp.j.transpose() * f_d;
         let avail = inp.available();
         let ok = |t: f32, s: f32| t == 0.0 || t * s > 0.0;
+        let refs = inp.reference_forces();
+        let best_cos = (0..2)
+            .filter_map(|i| refs.with_sign(i, avail[i]))
+            .filter(|r| r.dot(f_d) > 0.0)
+            .map(|r| r.dot(f_d) / (r.length() * f_d.length()))
+            .fold(None, |m: Option<f32>, c| Some(m.map_or(c, |m| m.max(c))));
+        let full = ok(tau_d.x, avail[0]) && ok(tau_d.y, avail[1]);
         match a.region {
             Region::Active => {
                 prop_assert!(f_d.dot(v) > 0.0);
+                prop_assert!(!full && best_cos.is_none());
                 prop_assert_eq!(a.torque, Vec2::ZERO);
             }
             Region::Full => {
-                prop_assert!(f_d.dot(v) <= 0.0);
-                prop_assert!(ok(tau_d.x, avail[0]) && ok(tau_d.y, avail[1]));
+                prop_assert!(full);
+                // passive: the displayed force never does work on the handle
+                prop_assert!(f_d.dot(v) <= 1.0e-3 * f_d.length() * v.length());
                 prop_assert_eq!(a.torque, tau_d);
                 let scale = f_d.length().max(1.0);
                 prop_assert!((a.force - f_d).length() <= 1.0e-3 * scale * (1.0 + inp.jit.x_axis.length() * inp.j.x_axis.length() + inp.jit.y_axis.length() * inp.j.y_axis.length()));
             }
             Region::Approximate => {
-                prop_assert!(f_d.dot(v) <= 0.0);
-                prop_assert!(!(ok(tau_d.x, avail[0]) && ok(tau_d.y, avail[1])));
-                // exactly one brake, with its available sign
+                prop_assert!(!full);
+                // exactly one brake, with its available sign, the nearest in angle
                 let b = a.brake.unwrap() as usize;
                 let t = [a.torque.x, a.torque.y];
                 prop_assert!(t[1 - b] == 0.0);
                 prop_assert!(t[b] * avail[b] > 0.0);
+                let g = a.gamma.unwrap();
+                prop_assert!((libm_cos(g) - best_cos.unwrap()).abs() < 1.0e-4);
                 // F_cn = F_d
                 let along = a.force.dot(f_d) / f_d.length();
                 prop_assert!((along - f_d.length()).abs() <= 1.0e-3 * f_d.length(), "{along} vs {}", f_d.length());
-                let g = a.gamma.unwrap();
                 prop_assert!((0.0..core::f32::consts::FRAC_PI_2).contains(&g));
+                // passive whatever the sign of F_d·v: the control force opposes the motion
+                prop_assert!(a.force.dot(v) <= 1.0e-3 * a.force.length() * v.length());
             }
             Region::None => prop_assert_eq!(a.torque, Vec2::ZERO),
         }
@@ -377,4 +392,24 @@ fn never_panics_on_garbage() {
     }
     .validate()
     .is_err());
+}
+
+proptest! {
+    /// The single-precision sin/cos stays within 2·10⁻⁷ of f64's over the stated range.
+    #[test]
+    fn trig_accuracy(x in -8192.0f32..8192.0) {
+        let (s, c) = hapbrake_core::trig::sincos(x);
+        let xd = f64::from(x);
+        prop_assert!((f64::from(s) - xd.sin()).abs() < 2.0e-7, "sin {x}: {s} vs {}", xd.sin());
+        prop_assert!((f64::from(c) - xd.cos()).abs() < 2.0e-7, "cos {x}: {c} vs {}", xd.cos());
+    }
+
+    /// `evaluate` is `position` and `jacobian` together.
+    #[test]
+    fn evaluate_matches_parts(k in kin(), q1 in -20.0f32..20.0, q2 in -20.0f32..20.0) {
+        let q = Vec2::new(q1, q2);
+        let (p, j) = k.evaluate(q);
+        prop_assert_eq!(p, k.position(q));
+        prop_assert_eq!(j, k.jacobian(q));
+    }
 }
