@@ -2,10 +2,42 @@
 //! value 0xFFFF, no input or output reflection, no final XOR; check value over
 //! `b"123456789"` is 0x29B1.
 //!
-//! Table-driven (256 × u16 table built at compile time). Panic contract: never panics.
+//! Table-driven, slicing-by-4 (four 256 × u16 tables built at compile time, 2 KiB):
+//! four bytes per step with four independent lookups, then byte-wise for the tail.
+//! Panic contract: never panics.
 
 /// The 256-entry lookup table, one entry per value of the high byte.
 const TABLE: [u16; 256] = build_table();
+/// `TABLES[k][i]`: the CRC register contribution of byte `i` followed by `k` zero bytes.
+const TABLES: [[u16; 256]; 4] = build_slices();
+
+// Evaluated at compile time: an out-of-range index would be a compile error, not a panic.
+#[allow(clippy::indexing_slicing)]
+const fn build_slices() -> [[u16; 256]; 4] {
+    let mut t = [[0u16; 256]; 4];
+    t[0] = build_table();
+    let mut k = 1;
+    while k < 4 {
+        let mut i = 0;
+        while i < 256 {
+            let prev = t[k - 1][i];
+            t[k][i] = (prev << 8) ^ t[0][(prev >> 8) as usize];
+            i += 1;
+        }
+        k += 1;
+    }
+    t
+}
+
+#[inline(always)]
+fn lookup(table: usize, idx: u8) -> u16 {
+    // `table` < 4 and `idx` < 256 at every call site; `get` keeps the contract visible
+    // and compiles to a plain load.
+    match TABLES.get(table) {
+        Some(t) => t.get(usize::from(idx)).copied().unwrap_or(0),
+        None => 0,
+    }
+}
 
 // Evaluated at compile time: an out-of-range index would be a compile error, not a panic.
 #[allow(clippy::indexing_slicing)]
@@ -35,11 +67,27 @@ pub const CRC16_INIT: u16 = 0xFFFF;
 /// Feed `bytes` into a running CRC-16/CCITT-FALSE register `crc`.
 #[inline]
 pub fn crc16_update(mut crc: u16, bytes: &[u8]) -> u16 {
+    let mut chunks = bytes.chunks_exact(4);
+    for c in &mut chunks {
+        if let &[b0, b1, b2, b3] = c {
+            crc = lookup(3, (crc >> 8) as u8 ^ b0)
+                ^ lookup(2, crc as u8 ^ b1)
+                ^ lookup(1, b2)
+                ^ lookup(0, b3);
+        }
+    }
+    for &b in chunks.remainder() {
+        crc = (crc << 8) ^ lookup(0, (crc >> 8) as u8 ^ b);
+    }
+    crc
+}
+
+/// Byte-at-a-time reference implementation (for tests).
+pub fn crc16_bytewise(bytes: &[u8]) -> u16 {
+    let mut crc = CRC16_INIT;
     for &b in bytes {
-        let idx = ((crc >> 8) as u8 ^ b) as usize;
-        // `idx` is < 256 by construction; `get` keeps the no-panic contract visible.
-        let t = TABLE.get(idx).copied().unwrap_or(0);
-        crc = (crc << 8) ^ t;
+        let idx = usize::from((crc >> 8) as u8 ^ b);
+        crc = (crc << 8) ^ TABLE.get(idx).copied().unwrap_or(0);
     }
     crc
 }
@@ -58,6 +106,14 @@ mod tests {
     fn check_value() {
         assert_eq!(crc16(b"123456789"), 0x29B1);
         assert_eq!(crc16(b""), 0xFFFF);
+    }
+
+    #[test]
+    fn sliced_equals_bytewise() {
+        let data: [u8; 61] = core::array::from_fn(|i| (i as u8).wrapping_mul(37) ^ 0xA5);
+        for n in 0..data.len() {
+            assert_eq!(crc16(&data[..n]), crc16_bytewise(&data[..n]), "len {n}");
+        }
     }
 
     #[test]
