@@ -414,7 +414,7 @@ fn summary_json<E>(
             "protocol_version": i.protocol_version,
             "brakes": i.brakes,
             "counts_per_rev": i.counts_per_rev,
-            "torque_limit": i.torque_limit,
+            "torque_limit": i.torque_limit.map(|t| (f64::from(t) * 1e6).round() / 1e6),
         })),
         "ticks": ticks,
         "missed_deadlines": o.map_or(0, |o| o.missed_deadlines),
