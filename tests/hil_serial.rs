@@ -326,6 +326,7 @@ fn fault_corrupted_frame_without_retries_is_a_timeout() {
     );
     let err = err.expect("error");
     assert_eq!(err.kind(), ErrorKind::Timeout, "{err}");
+    assert!(err.to_string().contains("last bad frame"), "{err}");
     assert!(tick <= 20, "detected at tick {tick}");
     assert_released(&report);
 }
@@ -425,6 +426,12 @@ fn round_trip_latency_at_1khz() {
             missed += 1;
             next = now + period;
         } else {
+            // sleep most of the slack, spin the last 150 µs (do not hog a core: the
+            // emulator thread needs one)
+            let slack = next - now;
+            if slack > Duration::from_micros(300) {
+                std::thread::sleep(slack - Duration::from_micros(150));
+            }
             while Instant::now() < next {
                 std::hint::spin_loop();
             }

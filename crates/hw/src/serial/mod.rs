@@ -101,7 +101,8 @@ pub enum SerialError {
     },
     /// No answer within the timeout.
     #[error(
-        "no {what} from the board for seq {seq} within {timeout_us} µs ({attempts} attempt(s))"
+        "no {what} from the board for seq {seq} within {timeout_us} µs ({attempts} attempt(s)){}",
+        last_bad_frame.map(|e| format!("; last bad frame: {e}")).unwrap_or_default()
     )]
     Timeout {
         /// The awaited message.
@@ -112,6 +113,8 @@ pub enum SerialError {
         timeout_us: u128,
         /// Attempts made.
         attempts: u32,
+        /// Why the last undecodable frame received during the wait was rejected.
+        last_bad_frame: Option<protocol::ProtocolError>,
     },
     /// A frame could not be encoded (a bug) or a required frame was malformed.
     #[error("protocol: {0}")]
@@ -236,6 +239,7 @@ pub struct SerialDevice {
     time_us: u64,
     stale_ticks: u32,
     last_feedback: Option<Feedback>,
+    last_bad_frame: Option<protocol::ProtocolError>,
     stats: SerialStats,
     diagnostics: Vec<String>,
 }
@@ -294,6 +298,7 @@ impl SerialDevice {
             time_us: 0,
             stale_ticks: 0,
             last_feedback: None,
+            last_bad_frame: None,
             stats: SerialStats::default(),
             diagnostics: Vec::new(),
         }
@@ -353,10 +358,16 @@ impl SerialDevice {
                     Some(Ok(raw)) => {
                         match Message::parse(&protocol::FrameView::new_unchecked(raw)) {
                             Ok(m) => return Ok(Some(m)),
-                            Err(_) => self.stats.bad_frames += 1,
+                            Err(e) => {
+                                self.stats.bad_frames += 1;
+                                self.last_bad_frame = Some(e);
+                            }
                         }
                     }
-                    Some(Err(_)) => self.stats.bad_frames += 1,
+                    Some(Err(e)) => {
+                        self.stats.bad_frames += 1;
+                        self.last_bad_frame = Some(e);
+                    }
                 }
             }
             let now = Instant::now();
@@ -394,6 +405,7 @@ impl SerialDevice {
     /// Wait for the feedback of the outstanding command, re-sending it on timeout.
     fn await_feedback(&mut self) -> Result<Feedback, SerialError> {
         let attempts = self.cfg.retries.saturating_add(1);
+        self.last_bad_frame = None;
         for attempt in 0..attempts {
             let seq = match self.outstanding {
                 Some(s) if attempt == 0 => s,
@@ -423,6 +435,7 @@ impl SerialDevice {
             seq: self.seq,
             timeout_us: self.cfg.reply_timeout.as_micros(),
             attempts,
+            last_bad_frame: self.last_bad_frame,
         })
     }
 
@@ -522,6 +535,7 @@ impl Device for SerialDevice {
         self.acc.clear();
         self.rx_len = 0;
         self.rx_pos = 0;
+        self.last_bad_frame = None;
         let mut ack = None;
         'attempts: for _ in 0..self.cfg.handshake_attempts.max(1) {
             self.seq = self.seq.wrapping_add(1);
@@ -546,6 +560,7 @@ impl Device for SerialDevice {
             seq: self.seq,
             timeout_us: self.cfg.handshake_timeout.as_micros(),
             attempts: self.cfg.handshake_attempts.max(1),
+            last_bad_frame: self.last_bad_frame,
         })?;
         if version_major(ack.protocol_version) != version_major(PROTOCOL_VERSION) {
             return Err(SerialError::Incompatible(format!(
