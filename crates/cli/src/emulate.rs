@@ -899,3 +899,148 @@ pub fn run(args: EmulateArgs) -> Result<(), CliError> {
     );
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+    use hapbrake_hw::protocol::{Command, CMD_ENABLE};
+    use std::io::Read;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        args: EmulateArgs,
+    }
+
+    fn parse(argv: &[&str]) -> Result<EmulateArgs, clap::Error> {
+        Cli::try_parse_from(std::iter::once("emulate").chain(argv.iter().copied())).map(|c| c.args)
+    }
+
+    #[test]
+    fn arguments_parse_into_options() {
+        let a = parse(&[
+            "--protocol",
+            "slcan",
+            "--pty",
+            "--drop-every",
+            "7",
+            "--fault-after",
+            "100",
+            "--lockstep",
+            "--nodes",
+            "3,4",
+        ])
+        .unwrap();
+        let o = options(&a).unwrap();
+        assert_eq!(o.protocol, Protocol::Slcan);
+        assert_eq!(o.faults.drop_every, 7);
+        assert_eq!(o.faults.fault_after, Some(100));
+        assert!(o.lockstep);
+        assert_eq!(o.nodes, [3, 4]);
+        assert!(parse(&["--pty", "--port", "/dev/null"]).is_err());
+    }
+
+    #[test]
+    fn bad_nodes_and_period_are_named() {
+        let a = parse(&["--nodes", "1,1"]).unwrap();
+        assert!(options(&a).unwrap_err().to_string().contains("--nodes"));
+        let a = parse(&["--period", "0"]).unwrap();
+        assert!(options(&a).unwrap_err().to_string().contains("--period"));
+    }
+
+    #[test]
+    fn integrator_plant_sticks_under_a_strong_brake_and_slips_under_a_weak_one() {
+        let mut p = IntegratorPlant::default();
+        for _ in 0..100 {
+            p.step([0.5, 0.5], 1e-3);
+        }
+        assert_eq!(p.qdot, [0.0, 0.0], "brake stronger than the hand: stick");
+        for _ in 0..100 {
+            p.step([0.0, 0.0], 1e-3);
+        }
+        assert!(
+            p.qdot[0] > 0.0 && p.qdot[1] < 0.0,
+            "free: the hand moves it"
+        );
+        let (c, f) = p.step([0.0, 0.0], 1e-3);
+        assert!(c[0] > 0 && c[1] < 0);
+        assert_eq!(f, Some([0.02, -0.01]));
+    }
+
+    #[test]
+    fn fault_counters() {
+        assert!(hits(5, 10) && !hits(5, 11) && !hits(0, 10));
+        assert!(past(Some(3), 4) && !past(Some(3), 3) && !past(None, 100));
+        assert_eq!(sat_i16(1e9), 32767);
+        assert_eq!(sat_i16(f32::NAN), 0);
+    }
+
+    #[test]
+    fn record_file_has_a_header_and_one_line_per_command() {
+        let path = std::env::temp_dir().join(format!("hapbrake-rec-{}.csv", std::process::id()));
+        let mut r = Recorder::new(&Some(path.clone()), Protocol::Serial).unwrap();
+        r.push(Recorded::Serial {
+            t_us: 5,
+            seq: 9,
+            enable: true,
+            torque_mnm: [100, -200],
+        });
+        r.push(Recorded::Serial {
+            t_us: 6,
+            seq: 10,
+            enable: false,
+            torque_mnm: [0, 0],
+        });
+        drop(r);
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert_eq!(
+            text,
+            "t_us,seq,enable,torque1_mnm,torque2_mnm\n5,9,1,100,-200\n6,10,0,0,0\n"
+        );
+        std::fs::remove_file(&path).ok();
+    }
+
+    #[test]
+    fn serial_emulator_answers_over_a_pty() {
+        let (mut master, mut slave) = TTYPort::pair().unwrap();
+        let stop = std::sync::Arc::new(AtomicBool::new(false));
+        let s = stop.clone();
+        let h = std::thread::spawn(move || {
+            let mut plant = IntegratorPlant::default();
+            serve(&mut master, &EmulatorOptions::default(), &mut plant, &s)
+        });
+        let cmd = Message::Command(Command {
+            seq: 1,
+            flags: CMD_ENABLE,
+            watchdog_ms: 20,
+            torque_mnm: [10, 10],
+        });
+        let mut out = [0u8; protocol::MAX_WIRE_LEN];
+        let n = protocol::encode_frame(&cmd, &mut out).unwrap();
+        slave.write_all(&out[..n]).unwrap();
+        slave.set_timeout(Duration::from_millis(500)).unwrap();
+        let mut acc = Accumulator::new();
+        let mut buf = [0u8; 64];
+        let mut got = None;
+        while got.is_none() {
+            let k = slave.read(&mut buf).unwrap();
+            for &b in &buf[..k] {
+                if let Some(Ok(raw)) = acc.push(b) {
+                    got = Some(Message::parse(&protocol::FrameView::new_unchecked(raw)).unwrap());
+                }
+            }
+        }
+        match got.unwrap() {
+            Message::Feedback(f) => {
+                assert_eq!(f.seq, 1);
+                assert_eq!(f.timestamp_us, 1000, "lockstep: one period per command");
+            }
+            m => panic!("{m:?}"),
+        }
+        stop.store(true, Ordering::Relaxed);
+        let report = h.join().unwrap().unwrap();
+        assert_eq!(report.commands, 1);
+        assert_eq!(report.recorded.len(), 1);
+    }
+}
