@@ -285,3 +285,27 @@ proptest! {
         prop_assert!(Message::parse(&FrameView::new_unchecked(&raw[..n])).is_err());
     }
 }
+
+proptest! {
+    /// Whatever the host sends and whenever, the board never panics, never drives more
+    /// than its limit, and never drives a brake while tripped or faulted.
+    #[test]
+    fn board_session_keeps_its_invariants(
+        msgs in proptest::collection::vec((arb_message(), 0u32..50_000, any::<bool>()), 0..60)
+    ) {
+        let mut b = board::BoardSession::new(sample_ack());
+        let mut t = 0u32;
+        for (m, dt, fault) in msgs {
+            t = t.wrapping_add(dt);
+            b.set_fault_condition(if fault { ST_FAULT_SUPPLY } else { 0 });
+            let _ = b.handle_message(&m, t);
+            let _ = b.poll(t);
+            let out = b.output();
+            prop_assert!(out[0].unsigned_abs() <= 1500 && out[1].unsigned_abs() <= 565);
+            if b.watchdog_tripped() || b.faults() != 0 {
+                prop_assert_eq!(out, [0, 0]);
+            }
+            let _ = b.feedback(t, [0, 0], None);
+        }
+    }
+}
