@@ -716,7 +716,16 @@ impl<B: CanBus> Device for CanopenDevice<B> {
                 let states = self
                     .nodes
                     .iter()
-                    .map(|n| format!("node {}: {}", n.id, StateName(n.state())))
+                    .map(|n| match n.emcy {
+                        Some(e) => format!(
+                            "node {}: {} (EMCY 0x{:04X}, {})",
+                            n.id,
+                            StateName(n.state()),
+                            e.code,
+                            e.description()
+                        ),
+                        None => format!("node {}: {}", n.id, StateName(n.state())),
+                    })
                     .collect::<Vec<_>>()
                     .join(", ");
                 return Err(CanopenDeviceError::ActivateTimeout {

@@ -427,6 +427,11 @@ mod master_tests {
         assert_eq!(err.kind(), ErrorKind::DeviceFault);
         let msg = err.to_string();
         assert!(msg.contains("node 2") && msg.contains("0x2310"), "{msg}");
+        // while the condition persists, activate() cannot reset it and says why
+        let e = dev.activate().unwrap_err();
+        assert_eq!(e.kind(), ErrorKind::Timeout);
+        let msg = e.to_string();
+        assert!(msg.contains("node 2: Fault (EMCY 0x2310"), "{msg}");
         // activate() resets the fault once the condition is gone
         dev.bus_mut().drives[1].clear_fault_condition();
         dev.activate().unwrap();
