@@ -5,10 +5,9 @@
 #
 # Exits non-zero when: a tool cannot be installed, a build fails, the firmware does not
 # exit 0 within the timeout or does not print "E ok", its output differs from the host's
-# beyond f32 precision, the core's part exceeds 16 KiB flash (size-optimised build) or
-# 1 KiB RAM (state + stack of one step), or a double-precision soft-float routine is
-# called from anywhere but libm's f32 trigonometry (a known, reported issue, see
-# docs/firmware.md; HAPBRAKE_STRICT_F64=1 makes that fail too).
+# beyond f32 precision, the core's part exceeds 16 KiB flash (at opt-level 3 and at
+# opt-level z) or 1 KiB RAM (state + stack of one step), or any double-precision
+# soft-float routine (__aeabi_d*, __adddf3, ...) is linked into the firmware or the probe.
 #
 # Usage: ci/firmware.sh            (from anywhere; needs root or the tools already there)
 #        FIRMWARE_LINT=0 ci/firmware.sh   skips fmt/clippy of the firmware workspace
@@ -138,8 +137,8 @@ say "whole example firmware (release, opt-level 3, incl. core::fmt float printin
 say "core's part (footprint probe minus baseline): flash ${core_flash_o3} B at opt-level 3, ${core_flash_z} B at opt-level z (limit ${FLASH_LIMIT} B)"
 say "core's RAM: static ${core_static_ram} B + Controller state ${ctl_bytes} B + stack of one step ${stack} B = ${core_ram} B (limit ${RAM_LIMIT} B)"
 if [[ -n "$nop_ticks" ]]; then
-    trig=$(sed -n 's/^C sincosf calls=1000 systicks=\([0-9]*\)$/\1/p' "$OUT/firmware.out")
-    say "instructions executed (QEMU -icount, not cycles): libm::sincosf $(insns "$trig" 1000) per call"
+    trig=$(sed -n 's/^C sincos calls=1000 systicks=\([0-9]*\)$/\1/p' "$OUT/firmware.out")
+    say "instructions executed (QEMU -icount, not cycles): hapbrake_core::trig::sincos $(insns "$trig" 1000) per call"
     while read -r kind steps total max; do
         say "  step ${kind}: $(insns "$total" "$steps") per step (mean of ${steps}), max $(insns "$max" 1) (±40)"
     done < <(sed -n 's/^C step kind=\([a-z-]*\) steps=\([0-9]*\) systicks_total=\([0-9]*\) systicks_max=\([0-9]*\)$/\1 \2 \3 \4/p' "$OUT/firmware.out")
@@ -152,7 +151,7 @@ say ""
 # Attribute the probe's code to its sources by symbol name.
 $NM -C --size-sort -S -t d "$OUT/footprint-release.elf" | awk '
     { n = $2 + 0; $1 = ""; $2 = ""; $3 = ""; sub(/^ +/, ""); s = $0
-      if (s ~ /^libm::/) c = "libm (f32 math; sincosf computes in f64)"
+      if (s ~ /^libm::/) c = "libm (f32 math)"
       else if (s ~ /df[0-9]|__aeabi_d|__aeabi_[fil]2d|compiler_builtins::float/) c = "compiler-builtins soft double (f64)"
       else if (s ~ /divmod|div_rem|__aeabi_ul|__udiv|__aeabi_memclr|__aeabi_mem|compiler_builtins::mem/) c = "compiler-builtins integer / memory"
       else if (s ~ /hapbrake_core|glam|footprint::__cortex_m_rt_main|^fm(in|ax)f/) c = "hapbrake-core + glam (step inlined into main)"
@@ -163,29 +162,22 @@ say ""
 
 # ---- f64 soft-float routines -------------------------------------------------------------
 step "double-precision soft-float check"
-F64_RE='__aeabi_d[a-z0-9]*|__aeabi_[fil]2d|__aeabi_ul2d|__(add|sub|mul|div|neg|extendsf|truncdfsf|fix|fixuns|float|floatun|eq|ne|lt|le|gt|ge|unord|cmp)[a-z]*df[0-9a-z]*'
-for elf in "$ELF" "$OUT/footprint-release.elf"; do
+F64_RE='__aeabi_d[a-z0-9]*|__aeabi_(f|i|l|ui|ul)2d|__(add|sub|mul|div|neg|extendsf|truncdfsf|fix|fixuns|float|floatun|eq|ne|lt|le|gt|ge|unord|cmp)[a-z]*df[0-9a-z]*'
+f64_found=0
+for elf in "$ELF" "$OUT/footprint-release.elf" "$OUT/footprint-size.elf"; do
     syms=$($NM "$elf" | awk '{ print $NF }' | grep -E "^($F64_RE)$" | sort -u | tr '\n' ' ' || true)
     say "f64 soft-float symbols in $(basename "$elf"): ${syms:-none}"
+    if [[ -n "$syms" ]]; then
+        f64_found=1
+        # Who calls them (callers that are f64 routines themselves are skipped).
+        $OBJDUMP -d -C --no-show-raw-insn "$elf" | awk -v re="<($F64_RE)>" '
+            /^[0-9a-f]+ <.*>:$/ { fn = $0; sub(/^[0-9a-f]+ </, "", fn); sub(/>:$/, "", fn); next }
+            $0 ~ re && $0 ~ /\t(bl|b|b\.w|blx)(\.[a-z]+)?\t/ { print fn }' |
+            grep -vE "^($F64_RE)$|^compiler_builtins::float" | sort | uniq -c |
+            sed 's/^/    called from: /' | tee -a "$REPORT" || true
+    fi
 done
-# Who calls them, in the core-only probe? (callers that are f64 routines themselves are skipped)
-$OBJDUMP -d -C --no-show-raw-insn "$OUT/footprint-release.elf" >"$OUT/footprint.dis"
-callers=$(awk -v re="<($F64_RE)>" '
-    /^[0-9a-f]+ <.*>:$/ { fn = $0; sub(/^[0-9a-f]+ </, "", fn); sub(/>:$/, "", fn); next }
-    $0 ~ re && $0 ~ /\t(bl|b|b\.w|blx)(\.[a-z]+)?\t/ { print fn }' "$OUT/footprint.dis" |
-    grep -vE "^($F64_RE)$|^compiler_builtins::float" | sort | uniq -c || true)
-say "callers of f64 routines in the footprint probe (count of call sites):"
-say "${callers:-  none}"
-unexpected=$(echo "$callers" | awk 'NF { $1 = ""; sub(/^ /, ""); print }' |
-    grep -vE '^libm::math::(sincosf|sinf|cosf|rem_pio2f|k_sinf|k_cosf)::' || true)
-if [[ -n "$unexpected" ]]; then
-    fail "f64 soft-float called from outside libm's f32 trigonometry: $unexpected"
-fi
-if [[ -n "$callers" ]]; then
-    say "WARNING: f64 soft-float is linked, only through libm's sincosf/sinf (f64 internally;"
-    say "         called from crates/core/src/kinematics.rs, see docs/firmware.md)"
-    [[ "${HAPBRAKE_STRICT_F64:-0}" == 1 ]] && fail "f64 soft-float linked (HAPBRAKE_STRICT_F64=1)"
-fi
+((f64_found == 0)) || fail "double-precision soft-float routines are linked (see the callers above)"
 if $NM "$OUT/footprint-release.elf" | grep -qE 'rust_begin_unwind|panic_fmt|panic_bounds_check'; then
     say "NOTE: panic machinery is linked into the core-only probe (a panic path in core)"
 else
@@ -195,6 +187,6 @@ say ""
 
 # ---- limits ----------------------------------------------------------------------------
 ((core_flash_z <= FLASH_LIMIT)) || fail "core flash ${core_flash_z} B > ${FLASH_LIMIT} B (opt-level z)"
-((core_flash_o3 <= FLASH_LIMIT)) || say "WARNING: core flash at opt-level 3 is ${core_flash_o3} B > ${FLASH_LIMIT} B"
+((core_flash_o3 <= FLASH_LIMIT)) || fail "core flash ${core_flash_o3} B > ${FLASH_LIMIT} B (opt-level 3)"
 ((core_ram <= RAM_LIMIT)) || fail "core RAM ${core_ram} B > ${RAM_LIMIT} B"
 say "firmware: 1 passed, 0 failed"

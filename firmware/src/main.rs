@@ -136,20 +136,20 @@ fn main() -> ! {
         buf.clear();
         let _ = write!(buf, "C calibration nops=1000000 systicks={nop_ticks}");
         print(&buf);
-        // The kinematics call libm's sincosf six times per step (position, J, and J again
-        // inside J⁻ᵀ); at the scenario's angles θ1 ≈ 2.1 rad and θ1 + θ2 ≈ 0.5 rad.
+        // The kinematics evaluate sin and cos of θ1 and θ1 + θ2 once per step with the
+        // core's single-precision `trig::sincos`; at the scenario's angles.
         let trig = systicks(|| {
             let mut acc = 0.0f32;
             for i in 0..500u16 {
                 let x = core::hint::black_box(2.08 + f32::from(i) * 1.0e-4);
-                let (s1, c1) = libm::sincosf(x);
-                let (s2, c2) = libm::sincosf(x - 1.6);
+                let (s1, c1) = hapbrake_core::trig::sincos(x);
+                let (s2, c2) = hapbrake_core::trig::sincos(x - 1.6);
                 acc += s1 + c1 + s2 + c2;
             }
             acc
         });
         buf.clear();
-        let _ = write!(buf, "C sincosf calls=1000 systicks={trig}");
+        let _ = write!(buf, "C sincos calls=1000 systicks={trig}");
         print(&buf);
         for run in scenario::RUNS {
             let mut c = scenario::controller_with(run.config);

@@ -25,10 +25,13 @@
 //! is a plausible constant-plus-ripple push (+x ≈ 1 N, +y ≈ 2 N into the wall), and the hand
 //! torque per shaft is `Jᵀ F_h` (the paper reads only its sign).
 //!
-//! Every value is computed in `f32` with `libm`, whose results are the same on any IEEE
-//! target that does not contract `a*b + c` into a fused multiply-add (Rust never does so
-//! implicitly), so the firmware and the host see the same bits.
+//! Every value is computed in `f32`, with the core's own `trig::sincos` and `libm`'s
+//! `acosf`, `atan2f` and `roundf` (all single precision: the firmware links no `f64`
+//! routine), whose results are the same on any IEEE target that does not contract
+//! `a*b + c` into a fused multiply-add (Rust never does so implicitly), so the firmware
+//! and the host see the same bits.
 
+use hapbrake_core::trig::sincos;
 use hapbrake_core::{
     Controller, ControllerConfig, ControllerKind, CoupledTendon, Kinematics, PlaneWall, Real,
     Sensors, TickOutput, Vec2,
@@ -104,6 +107,10 @@ pub const RUNS: [Run; 4] = [
     },
 ];
 
+fn sin(x: Real) -> Real {
+    sincos(x).0
+}
+
 /// The handle path in task space at time `t` (s), m.
 pub fn handle_path(t: Real) -> Vec2 {
     if t < 0.5 {
@@ -111,7 +118,7 @@ pub fn handle_path(t: Real) -> Vec2 {
     } else {
         let s = t - 0.5;
         let x = if s < 1.2 { 0.06 + 0.1 * s } else { 0.18 };
-        let pen = 2.0e-4 + 4.0e-4 * libm::sinf(2.0 * core::f32::consts::PI * 5.0 * s);
+        let pen = 2.0e-4 + 4.0e-4 * sin(2.0 * core::f32::consts::PI * 5.0 * s);
         Vec2::new(x, 0.2 + pen)
     }
 }
@@ -123,7 +130,7 @@ pub fn inverse_kinematics(p: Vec2) -> Vec2 {
     let (l1, l2) = (k.l1, k.l2);
     let c2 = ((p.x * p.x + p.y * p.y - l1 * l1 - l2 * l2) / (2.0 * l1 * l2)).clamp(-1.0, 1.0);
     let t2 = -libm::acosf(c2);
-    let (s2, c2) = libm::sincosf(t2);
+    let (s2, c2) = sincos(t2);
     let t1 = libm::atan2f(p.y, p.x) - libm::atan2f(l2 * s2, l1 + l2 * c2);
     Vec2::new(t1, t2)
 }
@@ -144,8 +151,8 @@ pub fn measured_q(k: u32) -> Vec2 {
 /// The hand force at time `t` (s), N: pushing along +x and into the wall (+y).
 pub fn hand_force(t: Real) -> Vec2 {
     Vec2::new(
-        1.0 + 0.3 * libm::sinf(2.0 * core::f32::consts::PI * 3.0 * t),
-        2.0 + 0.4 * libm::sinf(2.0 * core::f32::consts::PI * 5.0 * t),
+        1.0 + 0.3 * sin(2.0 * core::f32::consts::PI * 3.0 * t),
+        2.0 + 0.4 * sin(2.0 * core::f32::consts::PI * 5.0 * t),
     )
 }
 
