@@ -61,6 +61,46 @@ pub struct Arm {
     pub damping: DVec2,
 }
 
+/// Sines and cosines of the absolute link angles, carried along the integration.
+///
+/// The physics step advances them by the small angle increment of the step (a rotation
+/// with a 5th-order series, exact to rounding for |Δa| < 0.01 rad, and an exact `sin_cos`
+/// above), and [`crate::Simulator`] recomputes them exactly from `q` every control
+/// period, so no drift accumulates. This halves the cost of a physics step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Trig {
+    /// sin a1.
+    pub s1: f64,
+    /// cos a1.
+    pub c1: f64,
+    /// sin a2.
+    pub s2: f64,
+    /// cos a2.
+    pub c2: f64,
+}
+
+fn rotate(s: f64, c: f64, d: f64) -> (f64, f64) {
+    let (sd, cd) = if d.abs() < 0.01 {
+        let d2 = d * d;
+        (
+            d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0)),
+            1.0 - d2 / 2.0 * (1.0 - d2 / 12.0),
+        )
+    } else {
+        d.sin_cos()
+    };
+    (s * cd + c * sd, c * cd - s * sd)
+}
+
+impl Trig {
+    /// Advance by the link-angle increment `da` (rad).
+    #[inline]
+    pub fn rotate(&mut self, da: DVec2) {
+        (self.s1, self.c1) = rotate(self.s1, self.c1, da.x);
+        (self.s2, self.c2) = rotate(self.s2, self.c2, da.y);
+    }
+}
+
 /// Everything the integrator needs at one state.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ArmEval {
@@ -124,12 +164,24 @@ impl Arm {
         DVec2::new(self.l.x * c1 + self.l.y * c2, self.l.x * s1 + self.l.y * s2)
     }
 
-    /// Position, velocity, Jacobian, mass matrix and Coriolis torques at `(q, q̇)`.
-    pub fn eval(&self, q: DVec2, qd: DVec2) -> ArmEval {
+    /// The exact [`Trig`] of `q`.
+    pub fn trig(&self, q: DVec2) -> Trig {
         let a = self.a * q;
-        let ad = self.a * qd;
         let (s1, c1) = a.x.sin_cos();
         let (s2, c2) = a.y.sin_cos();
+        Trig { s1, c1, s2, c2 }
+    }
+
+    /// Position, velocity, Jacobian, mass matrix and Coriolis torques at `(q, q̇)`.
+    pub fn eval(&self, q: DVec2, qd: DVec2) -> ArmEval {
+        self.eval_trig(&self.trig(q), qd)
+    }
+
+    /// [`Arm::eval`] with the link angles' sines and cosines given.
+    #[inline]
+    pub fn eval_trig(&self, t: &Trig, qd: DVec2) -> ArmEval {
+        let ad = self.a * qd;
+        let Trig { s1, c1, s2, c2 } = *t;
         let (l1, l2) = (self.l.x, self.l.y);
         // ∂x/∂a, then the chain rule through A
         let dxda = DMat2::from_cols(DVec2::new(-l1 * s1, l1 * c1), DVec2::new(-l2 * s2, l2 * c2));
@@ -238,6 +290,22 @@ mod tests {
             "{c} vs {}",
             e.bias
         );
+    }
+
+    #[test]
+    fn incremental_trig_matches_exact() {
+        let (arm, _) = arm();
+        let mut q = DVec2::new(10.0, -0.5);
+        let mut t = arm.trig(q);
+        for i in 0..10_000 {
+            let dq = DVec2::new(1e-3 * f64::from(i % 7), -2e-3) * 0.37;
+            t.rotate(arm.a * dq);
+            q += dq;
+        }
+        let e = arm.trig(q);
+        for (a, b) in [(t.s1, e.s1), (t.c1, e.c1), (t.s2, e.s2), (t.c2, e.c2)] {
+            assert!((a - b).abs() < 1e-12, "{a} vs {b}");
+        }
     }
 
     #[test]

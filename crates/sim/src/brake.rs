@@ -92,6 +92,7 @@ impl Brake {
     }
 
     /// Advance the lag by `dt` seconds given the precomputed `decay = exp(−dt/τ_b)`.
+    #[inline]
     pub fn advance(&mut self, decay: f64) {
         let target = self.target();
         self.capacity = target + (self.capacity - target) * decay;
@@ -168,6 +169,7 @@ pub fn solve(m: DMat2, v_free: DVec2, pmax: DVec2, hint: [Slip; 2]) -> FrictionS
 }
 
 /// [`solve`] with `w = M⁻¹` already computed.
+#[inline]
 pub fn solve_with_inverse(
     m: DMat2,
     w: DMat2,
@@ -193,6 +195,7 @@ fn within(p: f64, pmax: f64) -> bool {
     p.abs() <= pmax * (1.0 + 1e-12) + 1e-300
 }
 
+#[inline]
 fn candidate(m: DMat2, w: DMat2, vf: DVec2, pmax: DVec2, set: [Slip; 2]) -> Option<FrictionStep> {
     let wm = |r: usize, c: usize| w.col(c)[r];
     let step = |v: DVec2, p: DVec2| FrictionStep {

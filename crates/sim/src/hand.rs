@@ -79,6 +79,7 @@ impl Surface {
     }
 
     /// The frame at arc length `s` (m).
+    #[inline]
     pub fn frame(&self, s: f64) -> Frame {
         match *self {
             Surface::Plane { point, normal } => {
@@ -200,6 +201,7 @@ impl Hand {
     }
 
     /// Arc length, its rate, depth and its rate of the reference at time `t`.
+    #[inline]
     fn schedule(&self, t: f64) -> (f64, f64, f64, f64) {
         let p = &self.p;
         let (d, dd) = if t < self.t_pressed {
@@ -224,6 +226,7 @@ impl Hand {
     }
 
     /// Reference and force at time `t` for a handle at `x` moving at `xd`.
+    #[inline]
     pub fn force(&self, t: f64, x: DVec2, xd: DVec2) -> HandState {
         let (s, ds, d, dd) = self.schedule(t);
         let f = self.surface.frame(s);

@@ -35,7 +35,7 @@ use hapbrake_core::{
     ErrorKind, Sensors, Vec2,
 };
 
-use crate::arm::Arm;
+use crate::arm::{Arm, Trig};
 use crate::brake::{solve_with_inverse, Brake, Slip};
 use crate::hand::{Hand, Surface};
 use crate::params::SimParams;
@@ -185,6 +185,7 @@ pub struct Simulator {
     hand: Option<Hand>,
     q: DVec2,
     qd: DVec2,
+    trig: Trig,
     t: f64,
     dt: f64,
     period: f64,
@@ -288,6 +289,7 @@ impl Simulator {
             brakes,
             decay,
             hand,
+            trig: arm.trig(q),
             q,
             qd: DVec2::ZERO,
             t: 0.0,
@@ -365,6 +367,8 @@ impl Simulator {
             impulse += p;
             slips += s;
         }
+        // exact trigonometry once per period: no drift from the incremental rotation
+        self.trig = self.arm.trig(self.q);
         if !(self.q.is_finite() && self.qd.is_finite()) {
             return Err(SimError::Diverged { t_s: self.t });
         }
@@ -377,7 +381,7 @@ impl Simulator {
 
     fn physics_step(&mut self) -> (DVec2, DVec2) {
         let dt = self.dt;
-        let e = self.arm.eval(self.q, self.qd);
+        let e = self.arm.eval_trig(&self.trig, self.qd);
         let fh = match &self.hand {
             Some(h) => h.force(self.t, e.x, e.xd).force,
             None => DVec2::ZERO,
@@ -402,7 +406,9 @@ impl Simulator {
         self.truth.hand_work_j += tau_h.dot(fs.v) * dt;
         self.slip = fs.slip;
         self.qd = fs.v;
-        self.q += fs.v * dt;
+        let dq = fs.v * dt;
+        self.q += dq;
+        self.trig.rotate(self.arm.a * dq);
         self.t += dt;
         let s = DVec2::new(
             f64::from(u8::from(fs.slip[0].slipping())),
@@ -648,6 +654,46 @@ mod tests {
             t.hand_work_j,
             t.brake_work_j,
             t.kinetic_energy_j
+        );
+    }
+}
+
+#[cfg(test)]
+mod timing {
+    use super::*;
+    use hapbrake_core::PlaneWall;
+
+    #[test]
+    #[ignore]
+    fn timing() {
+        let env = AnyEnvironment::Plane(PlaneWall::paper());
+        let mut best = f64::INFINITY;
+        for _ in 0..20 {
+            let mut s =
+                Simulator::new(DeviceModel::paper(), SimParams::default(), &env, 0.001).unwrap();
+            let cmd = BrakeCommand::new(Vec2::new(0.0, 0.565));
+            let t = std::time::Instant::now();
+            for _ in 0..10_000 {
+                std::hint::black_box(s.step(&cmd).unwrap());
+            }
+            best = best.min(t.elapsed().as_secs_f64());
+        }
+        let mut best_run = f64::INFINITY;
+        for _ in 0..20 {
+            let sc = crate::Scenario::preset(
+                crate::ScenarioName::WallFollowing,
+                hapbrake_core::ControllerKind::Indirect,
+                100.0,
+            )
+            .unwrap();
+            let t = std::time::Instant::now();
+            std::hint::black_box(sc.run_metrics().unwrap());
+            best_run = best_run.min(t.elapsed().as_secs_f64());
+        }
+        eprintln!(
+            "10k sim ticks: {:.3} ms; scenario: {:.3} ms",
+            best * 1e3,
+            best_run * 1e3
         );
     }
 }
