@@ -1,5 +1,6 @@
 //! Benchmarks of hapbrake-core's per-tick work: one `Controller::step` (basic, indirect,
-//! direct), each kinematics model's `J⁻ᵀ`, force approximation, and libm's `sincosf`.
+//! direct), each kinematics model's `J⁻ᵀ`, force approximation, position + J in one
+//! evaluation, and sin/cos (the core's `trig::sincos` against libm's `sincosf`).
 //!
 //! Inputs are the synthesised wall-following scenario of the example firmware
 //! (`firmware/src/scenario.rs`: the paper's device and wall, encoder-quantised
@@ -125,19 +126,42 @@ fn bench_fme(c: &mut Criterion) {
     });
 }
 
-/// The elementary function that dominates `step`: libm's `sincosf` (the kinematics call it
-/// six times per tick, see docs/performance.md), at the scenario's joint angles.
-fn bench_sincosf(c: &mut Criterion) {
+/// sin and cos, which the kinematics evaluate for θ1 and θ1 + θ2 once per tick: the
+/// core's single-precision `trig::sincos`, and libm's `sincosf` (which computes in `f64`;
+/// the core used it before, six calls per tick) for comparison.
+fn bench_sincos(c: &mut Criterion) {
     let tendon = CoupledTendon::PAPER;
     let angles: Vec<f32> = contact_samples()
         .iter()
         .map(|s| tendon.joint_angles(s.q).x)
         .collect();
-    c.bench_function("libm/sincosf", |b| {
+    let mut g = c.benchmark_group("sincos");
+    g.bench_function("core_trig", |b| {
+        let mut i = 0usize;
+        b.iter(|| {
+            i = (i + 1) & (N - 1);
+            black_box(hapbrake_core::trig::sincos(black_box(angles[i])))
+        });
+    });
+    g.bench_function("libm_sincosf", |b| {
         let mut i = 0usize;
         b.iter(|| {
             i = (i + 1) & (N - 1);
             black_box(libm::sincosf(black_box(angles[i])))
+        });
+    });
+    g.finish();
+}
+
+/// Position and J from one trig evaluation (`Kinematics::evaluate`, what `step` uses).
+fn bench_evaluate(c: &mut Criterion) {
+    let qs: Vec<Vec2> = contact_samples().iter().map(|s| s.q).collect();
+    let tendon = CoupledTendon::PAPER;
+    c.bench_function("kinematics/evaluate_coupled_tendon", |b| {
+        let mut i = 0usize;
+        b.iter(|| {
+            i = (i + 1) & (N - 1);
+            black_box(black_box(&tendon).evaluate(black_box(qs[i])))
         });
     });
 }
@@ -147,6 +171,7 @@ criterion_group!(
     bench_step,
     bench_jacobian_inv_t,
     bench_fme,
-    bench_sincosf
+    bench_sincos,
+    bench_evaluate
 );
 criterion_main!(benches);
