@@ -272,6 +272,53 @@ fn default_log_buffer() -> usize {
     65536
 }
 
+/// `[serial]`: settings of the board-protocol driver (`--backend serial:PATH`); every key
+/// is optional and defaults to `hapbrake_hw::serial::SerialConfig::default()`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SerialSection {
+    /// Baud rate, bit/s.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub baud_rate: Option<u32>,
+    /// How long a read waits for the feedback of one command before re-sending, ms.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reply_timeout_ms: Option<f64>,
+    /// Re-sends of a command whose feedback did not come.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub retries: Option<u32>,
+    /// Board watchdog asked for in every command, ms (1..=1000).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub watchdog_ms: Option<u16>,
+    /// Feedbacks with a frozen board timestamp tolerated before a sensor error.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_stale_ticks: Option<u32>,
+}
+
+/// `[canopen]`: settings of the CANopen CiA 402 master (`can:IFACE`, `slcan:PATH`);
+/// every key is optional and defaults to `hapbrake_hw::can::canopen::CanopenConfig`'s.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CanopenSection {
+    /// Node ids of the drives of brake 1 and brake 2 (1..=127).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub nodes: Option<[u8; 2]>,
+    /// Bus bit rate, bit/s.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bitrate: Option<u32>,
+    /// Timeout of one SDO transfer, ms.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sdo_timeout_ms: Option<f64>,
+    /// How long a read waits for the PDOs of one SYNC, ms.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pdo_timeout_ms: Option<f64>,
+    /// A drive whose heartbeat is silent for longer is an error, ms.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub heartbeat_timeout_ms: Option<f64>,
+    /// Time allowed for activation to reach Operation enabled, ms.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub activate_timeout_ms: Option<f64>,
+}
+
 /// The whole device description.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -291,6 +338,12 @@ pub struct Config {
     /// `[loop]`.
     #[serde(rename = "loop")]
     pub rt: LoopConfig,
+    /// `[serial]`: the serial driver's settings (optional).
+    #[serde(default)]
+    pub serial: SerialSection,
+    /// `[canopen]`: the CANopen master's settings (optional).
+    #[serde(default)]
+    pub canopen: CanopenSection,
     /// `[sim]`: the simulator's parameters (optional; `hapbrake_sim::SimParams`'s defaults).
     #[serde(default)]
     pub sim: hapbrake_sim::SimParams,
@@ -414,6 +467,35 @@ impl Config {
             counts_per_rev: self.encoders.counts_per_rev,
             hand_torque_sensor: self.sensors.hand_torque_sign,
             hand_force_sensor: self.sensors.hand_force,
+        }
+    }
+
+    /// The serial driver's settings (`[serial]` over the driver's defaults).
+    pub fn serial_config(&self) -> hapbrake_hw::serial::SerialConfig {
+        let d = hapbrake_hw::serial::SerialConfig::default();
+        let s = &self.serial;
+        hapbrake_hw::serial::SerialConfig {
+            baud_rate: s.baud_rate.unwrap_or(d.baud_rate),
+            reply_timeout: s.reply_timeout_ms.map_or(d.reply_timeout, ms),
+            retries: s.retries.unwrap_or(d.retries),
+            watchdog_ms: s.watchdog_ms.unwrap_or(d.watchdog_ms),
+            max_stale_ticks: s.max_stale_ticks.unwrap_or(d.max_stale_ticks),
+            ..d
+        }
+    }
+
+    /// The CANopen master's settings (`[canopen]` over the master's defaults).
+    pub fn canopen_config(&self) -> hapbrake_hw::can::canopen::CanopenConfig {
+        let d = hapbrake_hw::can::canopen::CanopenConfig::default();
+        let c = &self.canopen;
+        hapbrake_hw::can::canopen::CanopenConfig {
+            nodes: c.nodes.unwrap_or(d.nodes),
+            bitrate: c.bitrate.unwrap_or(d.bitrate),
+            sdo_timeout: c.sdo_timeout_ms.map_or(d.sdo_timeout, ms),
+            pdo_timeout: c.pdo_timeout_ms.map_or(d.pdo_timeout, ms),
+            heartbeat_timeout: c.heartbeat_timeout_ms.map_or(d.heartbeat_timeout, ms),
+            activate_timeout: c.activate_timeout_ms.map_or(d.activate_timeout, ms),
+            ..d
         }
     }
 
@@ -732,6 +814,75 @@ impl Config {
                 "16 ≤ log_buffer ≤ 16777216 samples",
             ));
         }
+        // [serial]
+        let se = &self.serial;
+        if let Some(b) = se.baud_rate {
+            if !(1200..=20_000_000).contains(&b) {
+                return Err(self.invalid(
+                    "serial.baud_rate",
+                    &b.to_string(),
+                    "1200 ≤ baud_rate ≤ 20000000 bit/s",
+                ));
+            }
+        }
+        if let Some(t) = se.reply_timeout_ms {
+            v.range(
+                "serial.reply_timeout_ms",
+                t,
+                0.0,
+                false,
+                10_000.0,
+                "0 < reply_timeout_ms ≤ 10000 ms",
+            )?;
+        }
+        if let Some(w) = se.watchdog_ms {
+            if !(1..=1000).contains(&w) {
+                return Err(self.invalid(
+                    "serial.watchdog_ms",
+                    &w.to_string(),
+                    "1 ≤ watchdog_ms ≤ 1000 ms",
+                ));
+            }
+        }
+        // [canopen]
+        let co = &self.canopen;
+        if let Some(n) = co.nodes {
+            for (i, id) in n.iter().enumerate() {
+                if !(1..=127).contains(id) {
+                    return Err(self.invalid(
+                        &format!("canopen.nodes[{i}]"),
+                        &id.to_string(),
+                        "1 ≤ node id ≤ 127",
+                    ));
+                }
+            }
+            if n[0] == n[1] {
+                return Err(self.invalid(
+                    "canopen.nodes",
+                    &format!("[{}, {}]", n[0], n[1]),
+                    "two different node ids",
+                ));
+            }
+        }
+        if let Some(b) = co.bitrate {
+            if !(10_000..=1_000_000).contains(&b) {
+                return Err(self.invalid(
+                    "canopen.bitrate",
+                    &b.to_string(),
+                    "10000 ≤ bitrate ≤ 1000000 bit/s",
+                ));
+            }
+        }
+        for (key, t) in [
+            ("canopen.sdo_timeout_ms", co.sdo_timeout_ms),
+            ("canopen.pdo_timeout_ms", co.pdo_timeout_ms),
+            ("canopen.heartbeat_timeout_ms", co.heartbeat_timeout_ms),
+            ("canopen.activate_timeout_ms", co.activate_timeout_ms),
+        ] {
+            if let Some(t) = t {
+                v.range(key, t, 0.0, false, 100_000.0, "0 < timeout ≤ 100000 ms")?;
+            }
+        }
         // [sim]
         self.sim.validate().map_err(|message| ConfigError::Sim {
             origin: self.origin.clone(),
@@ -794,6 +945,11 @@ impl Validator<'_> {
             )
         })
     }
+}
+
+/// Milliseconds (validated finite and positive) as a `Duration`.
+fn ms(v: f64) -> std::time::Duration {
+    std::time::Duration::from_secs_f64((v * 1e-3).clamp(0.0, 1e6))
 }
 
 fn vec2(a: [f64; 2]) -> Vec2 {
@@ -971,6 +1127,32 @@ mod tests {
     }
 
     #[test]
+    fn driver_sections() {
+        let c = load(&[
+            "serial.reply_timeout_ms=30",
+            "serial.retries=0",
+            "canopen.nodes=[3, 4]",
+            "canopen.pdo_timeout_ms=20",
+        ])
+        .unwrap();
+        let s = c.serial_config();
+        assert_eq!(s.reply_timeout, std::time::Duration::from_millis(30));
+        assert_eq!(s.retries, 0);
+        let k = c.canopen_config();
+        assert_eq!(k.nodes, [3, 4]);
+        assert_eq!(k.pdo_timeout, std::time::Duration::from_millis(20));
+        let d = load(&[]).unwrap();
+        assert_eq!(
+            d.serial_config(),
+            hapbrake_hw::serial::SerialConfig::default()
+        );
+        assert_eq!(
+            d.canopen_config(),
+            hapbrake_hw::can::canopen::CanopenConfig::default()
+        );
+    }
+
+    #[test]
     fn kind_override() {
         let c = load(&[]).unwrap();
         assert_eq!(
@@ -1060,6 +1242,11 @@ mod tests {
             ("loop.rate_hz=500", "loop.rate_hz", "500"),
             ("loop.log_buffer=1", "loop.log_buffer", "1"),
             ("sim.physics_rate_hz=1", "sim.physics_rate_hz", "1"),
+            ("serial.reply_timeout_ms=0", "serial.reply_timeout_ms", "0"),
+            ("serial.watchdog_ms=0", "serial.watchdog_ms", "0"),
+            ("canopen.nodes=[1, 1]", "canopen.nodes", "[1, 1]"),
+            ("canopen.nodes=[0, 2]", "canopen.nodes[0]", "0"),
+            ("canopen.pdo_timeout_ms=-3", "canopen.pdo_timeout_ms", "-3"),
         ] {
             let e = err(&[set]);
             assert!(

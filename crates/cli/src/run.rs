@@ -120,8 +120,37 @@ pub struct RunArgs {
     pub naive_sleep: bool,
 }
 
-/// Run the loop; the exit code says how it ended.
+/// What a run did: its exit code, the summary (the `--json` object) and, when it did not
+/// complete, the one-line reason.
+#[derive(Debug, Clone)]
+pub struct RunResult {
+    /// The process exit code.
+    pub code: ExitCode,
+    /// The summary object (`ticks`, `jitter_us`, `exit_reason`, …).
+    pub summary: serde_json::Value,
+    /// Why the run did not complete (printed as `hapbrake: error: …`).
+    pub message: Option<String>,
+}
+
+/// `hapbrake run`: run the loop, print the summary (JSON on stdout with `--json`, one
+/// line on stderr otherwise); the exit code says how it ended.
 pub fn run(args: RunArgs) -> Result<ExitCode, CliError> {
+    let r = execute(&args)?;
+    if args.json {
+        println!("{}", r.summary);
+    } else {
+        eprintln!("{}", human_summary(&r.summary));
+    }
+    match r.message {
+        Some(m) if r.code != ExitCode::Success => Err(CliError::new(r.code, m)),
+        _ => Ok(r.code),
+    }
+}
+
+/// Run the loop and return its result without printing it. Errors before the loop
+/// (configuration, opening the device, the log file) are `Err`.
+pub fn execute(args: &RunArgs) -> Result<RunResult, CliError> {
+    let args = args.clone();
     let cfg = Config::load(args.config.as_deref(), &args.sets)?;
     if let Some(d) = args.duration {
         if !(d.is_finite() && d > 0.0 && d <= 1e7) {
@@ -160,24 +189,18 @@ pub fn run(args: RunArgs) -> Result<ExitCode, CliError> {
             )
         }
         Backend::Serial(path) => {
-            let dev = hapbrake_hw::serial::SerialDevice::open(
-                path,
-                hapbrake_hw::serial::SerialConfig::default(),
-            )
-            .map_err(|e| CliError::new(ExitCode::Device, format!("serial:{path}: {e}")))?;
+            let dev = hapbrake_hw::serial::SerialDevice::open(path, cfg.serial_config())
+                .map_err(|e| CliError::new(ExitCode::Device, format!("serial:{path}: {e}")))?;
             drive(dev, &cfg, ctrl, &args, args.duration, &stop)
         }
         Backend::Can(iface) => {
             let bus = hapbrake_hw::can::socketcan::SocketCanBus::open(iface)
                 .map_err(|e| CliError::new(ExitCode::Device, format!("can:{iface}: {e}")))?;
-            let dev = hapbrake_hw::can::canopen::CanopenDevice::new(
-                bus,
-                hapbrake_hw::can::canopen::CanopenConfig::default(),
-            );
+            let dev = hapbrake_hw::can::canopen::CanopenDevice::new(bus, cfg.canopen_config());
             drive(dev, &cfg, ctrl, &args, args.duration, &stop)
         }
         Backend::Slcan(path) => {
-            let c = hapbrake_hw::can::canopen::CanopenConfig::default();
+            let c = cfg.canopen_config();
             let bus = hapbrake_hw::can::slcan::SlcanBus::open(path, c.bitrate)
                 .map_err(|e| CliError::new(ExitCode::Device, format!("slcan:{path}: {e}")))?;
             let dev = hapbrake_hw::can::canopen::CanopenDevice::new(bus, c);
@@ -214,7 +237,7 @@ pub fn drive<D>(
     args: &RunArgs,
     duration_s: Option<f64>,
     stop: &AtomicBool,
-) -> Result<ExitCode, CliError>
+) -> Result<RunResult, CliError>
 where
     D: Device,
     D::Error: Display,
@@ -319,15 +342,11 @@ where
             period_ns,
         },
     );
-    if args.json {
-        println!("{summary}");
-    } else {
-        eprintln!("{}", human_summary(&summary));
-    }
-    match message {
-        Some(m) if exit != ExitCode::Success => Err(CliError::new(exit, m)),
-        _ => Ok(exit),
-    }
+    Ok(RunResult {
+        code: exit,
+        summary,
+        message,
+    })
 }
 
 fn outcome_message<E: Display>(r: &SessionReport<E>, args: &RunArgs) -> (ExitCode, Option<String>) {

@@ -1,0 +1,163 @@
+//! `hapbrake run` against the device emulator over a pseudo-terminal: the real loop with
+//! the real drivers (`--backend serial:PTY`, `--backend slcan:PTY`) and the emulated
+//! board or CANopen drives with the simulated arm behind them.
+//!
+//! Index:
+//! - `serial_run_completes`, `slcan_run_completes`: 1 s runs, exit 0, every tick logged;
+//! - `serial_silent_device_*`, `serial_device_fault_*`: a device that stops answering or
+//!   reports a fault ends the run with exit 3, a complete log, and the release on the wire.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+use hapbrake_cli::emulate::{
+    serve, EmulateError, EmulatorOptions, EmulatorReport, Faults, Protocol, SimPlant,
+};
+use hapbrake_cli::run::{execute, Backend, RunArgs, RunResult};
+use hapbrake_cli::ExitCode;
+use hapbrake_hw::serialport::{SerialPort, TTYPort};
+
+struct Emu {
+    stop: Arc<AtomicBool>,
+    handle: JoinHandle<Result<EmulatorReport, EmulateError>>,
+    path: String,
+    _slave: TTYPort,
+}
+
+fn start(protocol: Protocol, faults: Faults) -> Emu {
+    let (mut master, slave) = TTYPort::pair().expect("pty pair");
+    let path = slave.name().expect("pty name");
+    let stop = Arc::new(AtomicBool::new(false));
+    let s = stop.clone();
+    let opts = EmulatorOptions {
+        protocol,
+        faults,
+        lockstep: true,
+        period_s: 0.001,
+        ..EmulatorOptions::default()
+    };
+    let handle = std::thread::spawn(move || {
+        let mut plant = SimPlant::paper(0.001).expect("plant");
+        serve(&mut master, &opts, &mut plant, &s)
+    });
+    Emu {
+        stop,
+        handle,
+        path,
+        _slave: slave,
+    }
+}
+
+impl Emu {
+    fn finish(self) -> EmulatorReport {
+        std::thread::sleep(Duration::from_millis(20));
+        self.stop.store(true, Ordering::Relaxed);
+        self.handle
+            .join()
+            .expect("emulator thread")
+            .expect("emulator")
+    }
+}
+
+fn log_path(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("hapbrake-run-hil-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+fn run(backend: Backend, duration: f64, log: &Path) -> RunResult {
+    let args = RunArgs {
+        backend,
+        config: None,
+        // Tolerate a loaded CI machine (correctness, not timing) and the pty's latency.
+        sets: vec![
+            "loop.max_consecutive_misses=1000000".into(),
+            "serial.reply_timeout_ms=30".into(),
+            "canopen.pdo_timeout_ms=30".into(),
+        ],
+        controller: None,
+        duration: Some(duration),
+        log: Some(log.to_path_buf()),
+        json: true,
+        no_rt: true,
+        no_spin: false,
+        naive_sleep: false,
+    };
+    execute(&args).expect("run")
+}
+
+fn log_rows(log: &Path) -> u64 {
+    std::fs::read_to_string(log).unwrap().lines().count() as u64 - 1
+}
+
+#[test]
+fn serial_run_completes() {
+    let emu = start(Protocol::Serial, Faults::default());
+    let log = log_path("serial.csv");
+    let r = run(Backend::Serial(emu.path.clone()), 1.0, &log);
+    let rep = emu.finish();
+    assert_eq!(r.code, ExitCode::Success, "{:?} {}", r.message, r.summary);
+    assert_eq!(r.summary["ticks"], 1000);
+    assert_eq!(r.summary["exit_reason"], "completed");
+    assert_eq!(log_rows(&log), 1000);
+    assert!(rep.commands >= 1000, "{}", rep.commands);
+    // The brakes did work during the run, and the last command released them.
+    assert!(rep.recorded.iter().any(|c| !c.is_release()));
+    assert!(rep.recorded.last().unwrap().is_release());
+}
+
+#[test]
+fn slcan_run_completes() {
+    let emu = start(Protocol::Slcan, Faults::default());
+    let log = log_path("slcan.csv");
+    let r = run(Backend::Slcan(emu.path.clone()), 1.0, &log);
+    let rep = emu.finish();
+    assert_eq!(r.code, ExitCode::Success, "{:?} {}", r.message, r.summary);
+    assert_eq!(r.summary["ticks"], 1000);
+    assert_eq!(log_rows(&log), 1000);
+    assert!(rep.recorded.last().unwrap().is_release());
+}
+
+#[test]
+fn serial_silent_device_exits_3_with_complete_log() {
+    let emu = start(
+        Protocol::Serial,
+        Faults {
+            stop_after: Some(400),
+            ..Faults::default()
+        },
+    );
+    let log = log_path("silent.csv");
+    let r = run(Backend::Serial(emu.path.clone()), 5.0, &log);
+    emu.finish();
+    assert_eq!(r.code, ExitCode::Device, "{}", r.summary);
+    assert_eq!(r.summary["exit_reason"], "device_error");
+    let msg = r.message.unwrap();
+    assert!(msg.contains("read"), "{msg}");
+    let ticks = r.summary["ticks"].as_u64().unwrap();
+    assert!((390..=410).contains(&ticks), "{ticks}");
+    // Every tick with a sample is in the log (the failed read has none).
+    assert_eq!(log_rows(&log), ticks - 1);
+}
+
+#[test]
+fn serial_device_fault_exits_3_and_releases() {
+    let emu = start(
+        Protocol::Serial,
+        Faults {
+            fault_after: Some(300),
+            ..Faults::default()
+        },
+    );
+    let log = log_path("fault.csv");
+    let r = run(Backend::Serial(emu.path.clone()), 5.0, &log);
+    let rep = emu.finish();
+    assert_eq!(r.code, ExitCode::Device, "{}", r.summary);
+    let ticks = r.summary["ticks"].as_u64().unwrap();
+    assert!(ticks < 1000, "{ticks}");
+    assert_eq!(log_rows(&log), ticks - 1);
+    assert!(rep.recorded.last().unwrap().is_release());
+}
