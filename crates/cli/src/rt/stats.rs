@@ -33,8 +33,14 @@ impl Default for Histogram {
 impl Histogram {
     /// An empty histogram (allocates its ≈87 KB of buckets here, once).
     pub fn new() -> Self {
+        let mut counts = vec![0u64; BUCKETS].into_boxed_slice();
+        // Write every page now (a zeroed allocation is mapped lazily), so that the loop
+        // never takes a page fault on a bucket.
+        for c in counts.iter_mut().step_by(512) {
+            *std::hint::black_box(c) = 0;
+        }
         Histogram {
-            counts: vec![0u64; BUCKETS].into_boxed_slice(),
+            counts,
             n: 0,
             max: 0,
             sum: 0,

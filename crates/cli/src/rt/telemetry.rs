@@ -83,7 +83,11 @@ impl TelemetryTx {
 /// A ring buffer of `capacity` samples (allocated here, once): the real-time producer
 /// and the logger's consumer.
 pub fn channel(capacity: usize) -> (TelemetryTx, Consumer<Sample>, Arc<AtomicU64>) {
-    let (producer, consumer) = RingBuffer::new(capacity.max(1));
+    let (mut producer, mut consumer) = RingBuffer::new(capacity.max(1));
+    // Touch every slot once now, so that the loop never takes a page fault on the
+    // buffer (with or without mlockall).
+    while producer.push(Sample::default()).is_ok() {}
+    while consumer.pop().is_ok() {}
     let dropped = Arc::new(AtomicU64::new(0));
     (
         TelemetryTx {
@@ -340,6 +344,13 @@ mod tests {
             CSV_HEADER.split(',').count(),
             "{line}"
         );
+    }
+
+    #[test]
+    fn sample_is_small() {
+        // 65 536 samples (the default buffer, 65 s at 1 kHz) stay around 16 MiB.
+        let size = std::mem::size_of::<Sample>();
+        assert!(size <= 256, "{size}");
     }
 
     #[test]
