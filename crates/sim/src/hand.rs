@@ -312,6 +312,6 @@ mod tests {
         assert!(st.force.x <= 6.0 + 1e-12);
         // at t = 0 the reference is at the start: only the damper's B·ṙ
         let st = hand.force(0.0, hand.start(), DVec2::ZERO);
-        assert!((st.force.y - 4.0 * 0.02).abs() < 1e-9, "{}", st.force);
+        assert!((st.force.y - 4.0 * 0.05).abs() < 1e-9, "{}", st.force);
     }
 }

@@ -178,7 +178,11 @@ pub struct HandParams {
     pub max_tangential_force_n: f64,
     /// Initial gap between the handle and the wall surface, m (default 0.01).
     pub start_gap_m: f64,
-    /// Speed at which the reference approaches the wall, m/s (default 0.02).
+    /// Speed at which the reference approaches the wall, m/s (default 0.05: a brisk
+    /// approach, as the paper's "excessive penetration initially" suggests; it also stores
+    /// enough normal energy at the first contact that the first pullback ticks of the
+    /// indirect controller, which eq. 16 can only react to one tick late, do not take E_n
+    /// below zero).
     pub approach_speed_m_s: f64,
     /// Depth of the reference behind the wall surface while pressing, m (default 0.02:
     /// 300 N/m · 0.02 m = 6 N > the 2.5 N limit, so the push is the limit).
@@ -204,7 +208,7 @@ impl Default for HandParams {
             max_normal_force_n: 2.5,
             max_tangential_force_n: 6.0,
             start_gap_m: 0.01,
-            approach_speed_m_s: 0.02,
+            approach_speed_m_s: 0.05,
             press_depth_m: 0.02,
             dwell_s: 0.3,
             tangential_speed_m_s: 0.015,

@@ -894,3 +894,26 @@ impl Acc {
         self.m
     }
 }
+
+#[cfg(test)]
+mod probe {
+    #[test]
+    #[ignore]
+    fn probe() {
+        use hapbrake_core::ControllerKind::*;
+        for k in [Basic, Indirect] {
+            for ve in [100.0, 20.0] {
+                let s = super::Scenario::preset(super::ScenarioName::WallFollowing, k, ve).unwrap();
+                let m = s.run_metrics().unwrap();
+                eprintln!(
+                    "{} {ve}: sep {} minEn {} pen {:?} fhx {:?}",
+                    k.as_str(),
+                    m.separations,
+                    m.min_energy_n,
+                    m.mean_penetration_m,
+                    m.mean_abs_fh_x_n
+                );
+            }
+        }
+    }
+}
