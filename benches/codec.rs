@@ -1,7 +1,7 @@
 //! Benchmarks of hapbrake-hw's per-tick codec work (target: ≤ 200 ns per tick).
 //!
 //! - `serial_tick`: the host encodes a Command (COBS + CRC), the board's accumulator
-//!   splits and decodes it, the board encodes a Feedback with force values, the host's
+//!   splits and decodes it, the board encodes a Feedback with force and torque values, the host's
 //!   accumulator decodes it: everything one 1 kHz tick of the board protocol costs.
 //! - `canopen_tick`: encode 2 × RPDO1 + SYNC, decode 2 × TPDO1 + 2 × TPDO2.
 //! - `slcan_tick`: the same 7 frames as SLCAN lines, encoded and parsed.
@@ -18,7 +18,7 @@ use hapbrake_hw::can::CanFrame;
 use hapbrake_hw::protocol::crc::crc16;
 use hapbrake_hw::protocol::{
     encode_frame, Accumulator, Command, Feedback, FrameView, Message, CMD_ENABLE, MAX_WIRE_LEN,
-    ST_ENABLED, ST_FORCE_VALID,
+    ST_ENABLED, ST_FORCE_VALID, ST_TORQUE_VALID,
 };
 
 fn serial_tick(c: &mut Criterion) {
@@ -49,9 +49,10 @@ fn serial_tick(c: &mut Criterion) {
                 seq: c.seq,
                 timestamp_us: u32::from(c.seq).wrapping_mul(1000),
                 counts: [black_box(12_345), black_box(-6_789)],
-                status: ST_ENABLED | ST_FORCE_VALID,
+                status: ST_ENABLED | ST_FORCE_VALID | ST_TORQUE_VALID,
                 rx_errors: 0,
                 force: Some([black_box(-150), black_box(230)]),
+                torque: Some([black_box(12), black_box(-34)]),
             });
             let n = encode_frame(&fb, &mut buf).unwrap_or(0);
             let mut out = None;

@@ -10,8 +10,8 @@
 //!   (2 s; `HAPBRAKE_SOAK=1` for 10 s), printed; p99 asserted loosely (debug builds, CI).
 
 use hapbrake_cli::emulate::{
-    serve, EmulateError, EmulatorOptions, EmulatorReport, Faults, IntegratorPlant, Plant, Protocol,
-    Recorded, SimPlant,
+    serve, EmulateError, EmulatorOptions, EmulatorReport, Faults, IntegratorPlant, Plant,
+    PlantSample, Protocol, Recorded, SimPlant,
 };
 use hapbrake_core::{
     AnyEnvironment, AnyKinematics, BrakeCommand, Controller, ControllerConfig, CoupledTendon,
@@ -83,7 +83,8 @@ struct HostModel {
 }
 
 impl HostModel {
-    fn sensors(&mut self, counts: [i32; 2], force: Option<[f32; 2]>) -> Sensors {
+    fn sensors(&mut self, p: PlantSample) -> Sensors {
+        let counts = p.counts;
         let s = |i: usize| std::f64::consts::TAU / f64::from(self.cpr[i]);
         let q = Vec2::new(
             (f64::from(counts[0]) * s(0)) as f32,
@@ -98,14 +99,17 @@ impl HostModel {
             self.t_us += 1000;
         }
         self.prev = Some(counts);
-        let q16 = |v: f32| (v * 1000.0).round().clamp(-32767.0, 32767.0) as i16;
+        // the wire: i16 in 0.01 N (force) and mN·m (torque); the host multiplies back
+        let wire = |v: Option<[f32; 2]>, to_wire: f32, from_wire: f32| {
+            let q = |x: f32| f32::from((x * to_wire).round().clamp(-32767.0, 32767.0) as i16);
+            v.map(|f| Vec2::new(q(f[0]) * from_wire, q(f[1]) * from_wire))
+        };
         Sensors {
             timestamp_us: self.t_us,
             q,
             qdot: self.qdot,
-            hand_torque: force
-                .map(|f| Vec2::new(f32::from(q16(f[0])) * 1e-3, f32::from(q16(f[1])) * 1e-3)),
-            hand_force: None,
+            hand_torque: wire(p.hand_torque, 1000.0, 1e-3),
+            hand_force: wire(p.hand_force, 100.0, 1e-2),
         }
     }
 }
@@ -126,7 +130,7 @@ fn lockstep_run_matches_offline_simulation() {
     const TICKS: usize = 1500;
     // offline: the same plant, the same controller, the host's conversions
     let mut plant = SimPlant::paper(0.001).unwrap();
-    assert!(plant.force_is_torque(), "paper device has a torque sensor");
+    assert_eq!(plant.sensors(), (true, true), "paper device: F/T sensor");
     let mut host = HostModel {
         cpr: plant.counts_per_rev(),
         prev: None,
@@ -135,16 +139,13 @@ fn lockstep_run_matches_offline_simulation() {
     };
     let mut ctrl = controller();
     // activate(): one release command and its feedback; the first read() re-sends it
-    let (c, f) = plant.step([0.0, 0.0], 0.001);
-    host.sensors(c, f);
-    let (c, f) = plant.step([0.0, 0.0], 0.001);
-    let mut s = host.sensors(c, f);
+    host.sensors(plant.step([0.0, 0.0], 0.001));
+    let mut s = host.sensors(plant.step([0.0, 0.0], 0.001));
     let mut offline = Vec::with_capacity(TICKS);
     for _ in 0..TICKS {
         let cmd = ctrl.step(&s).command;
         offline.push(cmd);
-        let (c, f) = plant.step(quantize(&cmd, 565), 0.001);
-        s = host.sensors(c, f);
+        s = host.sensors(plant.step(quantize(&cmd, 565), 0.001));
     }
 
     // through the emulator

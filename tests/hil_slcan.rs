@@ -109,7 +109,7 @@ impl Replica {
             mnm(permille(cmd.torque.x)) as f32 * 1e-3,
             mnm(permille(cmd.torque.y)) as f32 * 1e-3,
         ];
-        let (c, _) = self.plant.step(t, 0.001);
+        let c = self.plant.step(t, 0.001).counts;
         let vel =
             [0, 1].map(|i| (f64::from(c[i].wrapping_sub(self.counts[i])) / 0.001).round() as i32);
         self.counts = c;

@@ -42,5 +42,5 @@ fuzz_target!(|data: &[u8]| {
         }
         board.poll((t as u32).wrapping_mul(997));
     }
-    let _ = board.feedback(0, [0, 0], None);
+    let _ = board.feedback(0, [0, 0], None, None);
 });

@@ -32,7 +32,7 @@ use hapbrake_hw::can::slcan::{self, Chunk, Line, LineSplitter};
 use hapbrake_hw::can::CanFrame;
 use hapbrake_hw::protocol::board::{BoardEvent, BoardSession};
 use hapbrake_hw::protocol::{
-    self, Accumulator, HelloAck, Message, FEATURE_FORCE_IS_TORQUE, FEATURE_FORCE_SENSOR,
+    self, Accumulator, HelloAck, Message, FEATURE_FORCE_SENSOR, FEATURE_TORQUE_SENSOR,
     PROTOCOL_VERSION, ST_FAULT_OVERCURRENT,
 };
 use hapbrake_hw::serialport::{self, SerialPort, TTYPort};
@@ -107,20 +107,27 @@ pub struct EmulateArgs {
     pub record: Option<PathBuf>,
 }
 
+/// What a [`Plant`] measures after a step.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PlantSample {
+    /// Encoder counts of each brake shaft.
+    pub counts: [i32; 2],
+    /// Hand force at the handle, N, if a force sensor is fitted.
+    pub hand_force: Option<[f32; 2]>,
+    /// Hand torque on each brake shaft, N·m, if measured.
+    pub hand_torque: Option<[f32; 2]>,
+}
+
 /// An arm model the emulator can drive. Implement it for another simulator to plug it in.
 pub trait Plant: Send {
     /// Encoder counts per revolution of each brake shaft.
     fn counts_per_rev(&self) -> [u32; 2];
     /// Torque limit of each brake, N·m.
     fn torque_limit(&self) -> [f32; 2];
-    /// Whether [`Plant::step`]'s force values are shaft torques (N·m) instead of a
-    /// handle force (N).
-    fn force_is_torque(&self) -> bool {
-        false
-    }
-    /// Apply the signed brake torques (N·m) for `dt` s; return the encoder counts and
-    /// the force-sensor values, if any.
-    fn step(&mut self, torque_cmd: [f32; 2], dt: f64) -> ([i32; 2], Option<[f32; 2]>);
+    /// Which sensors the samples carry: (hand force, hand torque).
+    fn sensors(&self) -> (bool, bool);
+    /// Apply the signed brake torques (N·m) for `dt` s; return what the sensors read.
+    fn step(&mut self, torque_cmd: [f32; 2], dt: f64) -> PlantSample;
 }
 
 /// A trivial plant: two independent shafts with inertia, a constant hand torque and
@@ -161,10 +168,10 @@ impl Plant for IntegratorPlant {
     fn torque_limit(&self) -> [f32; 2] {
         self.limit
     }
-    fn force_is_torque(&self) -> bool {
-        true
+    fn sensors(&self) -> (bool, bool) {
+        (false, true)
     }
-    fn step(&mut self, torque_cmd: [f32; 2], dt: f64) -> ([i32; 2], Option<[f32; 2]>) {
+    fn step(&mut self, torque_cmd: [f32; 2], dt: f64) -> PlantSample {
         let mut counts = [0i32; 2];
         for i in 0..2 {
             let b = f64::from(torque_cmd[i].abs());
@@ -187,8 +194,11 @@ impl Plant for IntegratorPlant {
             self.qdot[i] = v_new;
             counts[i] = (self.q[i] / std::f64::consts::TAU * f64::from(self.cpr[i])).round() as i32;
         }
-        let h = self.hand_torque.map(|t| t as f32);
-        (counts, Some(h))
+        PlantSample {
+            counts,
+            hand_force: None,
+            hand_torque: Some(self.hand_torque.map(|t| t as f32)),
+        }
     }
 }
 
@@ -199,6 +209,7 @@ pub struct SimPlant {
     cpr: [u32; 2],
     limit: [f32; 2],
     torque_sensor: bool,
+    force_sensor: bool,
 }
 
 impl SimPlant {
@@ -222,6 +233,7 @@ impl SimPlant {
             cpr: m.counts_per_rev,
             limit: m.torque_limit_n_m.map(|t| t as f32),
             torque_sensor: m.hand_torque_sensor,
+            force_sensor: m.hand_force_sensor,
             sim,
         }
     }
@@ -239,10 +251,10 @@ impl Plant for SimPlant {
     fn torque_limit(&self) -> [f32; 2] {
         self.limit
     }
-    fn force_is_torque(&self) -> bool {
-        self.torque_sensor
+    fn sensors(&self) -> (bool, bool) {
+        (self.force_sensor, self.torque_sensor)
     }
-    fn step(&mut self, torque_cmd: [f32; 2], _dt: f64) -> ([i32; 2], Option<[f32; 2]>) {
+    fn step(&mut self, torque_cmd: [f32; 2], _dt: f64) -> PlantSample {
         let cmd = BrakeCommand::new(Vec2::from(torque_cmd));
         let s = match self.sim.step(&cmd) {
             Ok(s) => s,
@@ -251,13 +263,12 @@ impl Plant for SimPlant {
         let c = |q: f32, cpr: u32| {
             (f64::from(q) / std::f64::consts::TAU * f64::from(cpr)).round() as i32
         };
-        let counts = [c(s.q.x, self.cpr[0]), c(s.q.y, self.cpr[1])];
-        let force = if self.torque_sensor {
-            s.hand_torque
-        } else {
-            s.hand_force
-        };
-        (counts, force.map(|v| [v.x, v.y]))
+        let v = |x: Option<Vec2>, fitted: bool| x.filter(|_| fitted).map(|v| [v.x, v.y]);
+        PlantSample {
+            counts: [c(s.q.x, self.cpr[0]), c(s.q.y, self.cpr[1])],
+            hand_force: v(s.hand_force, self.force_sensor),
+            hand_torque: v(s.hand_torque, self.torque_sensor),
+        }
     }
 }
 
@@ -517,16 +528,13 @@ pub fn serve_serial(
     stop: &AtomicBool,
 ) -> Result<EmulatorReport, EmulateError> {
     let limit = plant.torque_limit();
+    let (has_force, has_torque) = plant.sensors();
     let info = HelloAck {
         seq: 0,
         protocol_version: PROTOCOL_VERSION,
         brakes: 2,
-        features: FEATURE_FORCE_SENSOR
-            | if plant.force_is_torque() {
-                FEATURE_FORCE_IS_TORQUE
-            } else {
-                0
-            },
+        features: (if has_force { FEATURE_FORCE_SENSOR } else { 0 })
+            | if has_torque { FEATURE_TORQUE_SENSOR } else { 0 },
         counts_per_rev: plant.counts_per_rev(),
         torque_limit_mnm: limit.map(|t| (t * 1000.0).round().clamp(0.0, 32767.0) as u16),
         gain_mnm_per_a: [250, 250],
@@ -542,12 +550,10 @@ pub fn serve_serial(
     let mut last_step = Instant::now();
     let period_us = (opts.period_s * 1e6).round().max(1.0) as u64;
     let mut board_time_us: u64 = 0;
-    let mut last_sample: Option<(u32, [i32; 2], Option<[i16; 2]>)> = None;
-    let torque_scale = if plant.force_is_torque() {
-        1000.0
-    } else {
-        100.0
-    };
+    type Wire = (u32, [i32; 2], Option<[i16; 2]>, Option<[i16; 2]>);
+    let mut last_sample: Option<Wire> = None;
+    let quant =
+        |v: Option<[f32; 2]>, scale: f32| v.map(|f| [sat_i16(f[0] * scale), sat_i16(f[1] * scale)]);
     port.set_timeout(Duration::from_millis(1))?;
     while !stop.load(Ordering::Relaxed) {
         let now_real = epoch.elapsed().as_micros() as u64;
@@ -603,25 +609,28 @@ pub fn serve_serial(
                         d.min(0.1)
                     };
                     let o = board.output();
-                    let (counts, force) =
-                        plant.step([f32::from(o[0]) * 1e-3, f32::from(o[1]) * 1e-3], dt);
+                    let ps = plant.step([f32::from(o[0]) * 1e-3, f32::from(o[1]) * 1e-3], dt);
                     board_time_us += period_us;
                     let ts = if opts.lockstep {
                         board_time_us as u32
                     } else {
                         epoch.elapsed().as_micros() as u32
                     };
-                    let force =
-                        force.map(|f| [sat_i16(f[0] * torque_scale), sat_i16(f[1] * torque_scale)]);
+                    // wire units: force 0.01 N, torque mN·m
                     let sample = match (past(opts.faults.stale_encoder_after, k), last_sample) {
                         (true, Some(s)) => s,
-                        _ => (ts, counts, force),
+                        _ => (
+                            ts,
+                            ps.counts,
+                            quant(ps.hand_force, 100.0),
+                            quant(ps.hand_torque, 1000.0),
+                        ),
                     };
                     last_sample = Some(sample);
                     if hits(opts.faults.drop_every, k) {
                         None
                     } else {
-                        Some(board.feedback(sample.0, sample.1, sample.2))
+                        Some(board.feedback(sample.0, sample.1, sample.2, sample.3))
                     }
                 }
             };
@@ -758,7 +767,7 @@ pub fn serve_slcan(
                         d.min(0.1)
                     };
                     let t = [0, 1].map(|i| drives[i].output_mnm() as f32 * 1e-3);
-                    let (c, _force) = plant.step(t, dt);
+                    let c = plant.step(t, dt).counts;
                     let vel = [0, 1].map(|i| {
                         (f64::from(c[i].wrapping_sub(counts[i])) / dt.max(1e-6)).round() as i32
                     });
@@ -963,9 +972,9 @@ mod tests {
             p.qdot[0] > 0.0 && p.qdot[1] < 0.0,
             "free: the hand moves it"
         );
-        let (c, f) = p.step([0.0, 0.0], 1e-3);
-        assert!(c[0] > 0 && c[1] < 0);
-        assert_eq!(f, Some([0.02, -0.01]));
+        let s = p.step([0.0, 0.0], 1e-3);
+        assert!(s.counts[0] > 0 && s.counts[1] < 0);
+        assert_eq!(s.hand_torque, Some([0.02, -0.01]));
     }
 
     #[test]

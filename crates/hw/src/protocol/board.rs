@@ -205,20 +205,23 @@ impl BoardSession {
         s
     }
 
-    /// Feedback for the last accepted command, with sensor values sampled at `now_us`.
-    /// `force` in the unit announced by the features byte.
-    pub fn feedback(&self, now_us: u32, counts: [i32; 2], force: Option<[i16; 2]>) -> Message {
-        let mut status = self.status();
-        if force.is_some() && self.info.features & FEATURE_FORCE_IS_TORQUE != 0 {
-            status |= ST_FORCE_IS_TORQUE;
-        }
+    /// Feedback for the last accepted command, with sensor values sampled at `now_us`:
+    /// encoder counts, hand force (0.01 N) and shaft hand torques (mN·m) if measured.
+    pub fn feedback(
+        &self,
+        now_us: u32,
+        counts: [i32; 2],
+        force: Option<[i16; 2]>,
+        torque: Option<[i16; 2]>,
+    ) -> Message {
         Message::Feedback(Feedback {
             seq: self.last_seq,
             timestamp_us: now_us,
             counts,
-            status,
+            status: self.status(),
             rx_errors: self.rx_errors,
             force,
+            torque,
         })
     }
 }
@@ -271,7 +274,7 @@ mod tests {
         b.handle_message(&cmd(1, CMD_ENABLE, [2000, -600]), 0);
         assert_eq!(b.output(), [1000, -565]);
         assert!(b.status() & ST_TORQUE_CLAMPED != 0);
-        match b.feedback(10, [1, 2], None) {
+        match b.feedback(10, [1, 2], None, None) {
             Message::Feedback(f) => {
                 assert_eq!(f.seq, 1);
                 assert!(f.status & ST_ENABLED != 0);
@@ -329,7 +332,7 @@ mod tests {
             b.handle_frame(&[1, 2, 3], 0),
             BoardEvent::Rejected(ProtocolError::Short { .. })
         ));
-        match b.feedback(0, [0, 0], None) {
+        match b.feedback(0, [0, 0], None, None) {
             Message::Feedback(f) => assert_eq!(f.rx_errors, 1),
             m => panic!("{m:?}"),
         }

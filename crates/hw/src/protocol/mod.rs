@@ -53,18 +53,20 @@ pub const HELLO_ACK_LEN: usize = 22;
 pub const COMMAND_LEN: usize = 7;
 /// Payload length of [`Feedback`] without force values, bytes.
 pub const FEEDBACK_LEN: usize = 15;
-/// Payload length of [`Feedback`] with force values, bytes.
+/// Payload length of [`Feedback`] with one pair of sensor values (force or torque), bytes.
 pub const FEEDBACK_FORCE_LEN: usize = 19;
+/// Payload length of [`Feedback`] with handle force and shaft torques, bytes.
+pub const FEEDBACK_MAX_LEN: usize = 23;
 
-/// Largest raw frame (HelloAck), bytes.
-pub const MAX_RAW_LEN: usize = HEADER_LEN + HELLO_ACK_LEN + CRC_LEN;
+/// Largest raw frame (Feedback with force and torque), bytes.
+pub const MAX_RAW_LEN: usize = HEADER_LEN + FEEDBACK_MAX_LEN + CRC_LEN;
 /// Largest frame on the wire: COBS overhead plus the delimiter, bytes.
 pub const MAX_WIRE_LEN: usize = cobs::max_encoded_len(MAX_RAW_LEN) + 1;
 
 /// Raw frame length of a [`Command`], bytes.
 pub const COMMAND_RAW_LEN: usize = HEADER_LEN + COMMAND_LEN + CRC_LEN;
-/// Raw frame length of a [`Feedback`] with force values, bytes.
-pub const FEEDBACK_FORCE_RAW_LEN: usize = HEADER_LEN + FEEDBACK_FORCE_LEN + CRC_LEN;
+/// Raw frame length of a [`Feedback`] with force and torque values, bytes.
+pub const FEEDBACK_MAX_RAW_LEN: usize = HEADER_LEN + FEEDBACK_MAX_LEN + CRC_LEN;
 
 /// Accumulator sized for any frame of this protocol (with slack for resync).
 pub type Accumulator = cobs::FrameAccumulator<64>;
@@ -364,10 +366,12 @@ pub struct Hello {
     pub host_version: u16,
 }
 
-/// Features byte of [`HelloAck`]: a force sensor is fitted.
+/// Features byte of [`HelloAck`]: a handle force sensor is fitted (feedback carries
+/// the force).
 pub const FEATURE_FORCE_SENSOR: u8 = 0x01;
-/// Features byte of [`HelloAck`]: the force values are shaft torques, not a handle force.
-pub const FEATURE_FORCE_IS_TORQUE: u8 = 0x02;
+/// Features byte of [`HelloAck`]: shaft torque sensing is fitted (feedback carries the
+/// hand torque on each shaft).
+pub const FEATURE_TORQUE_SENSOR: u8 = 0x02;
 
 /// Board → host: answer to [`Hello`], describing the board.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -378,7 +382,7 @@ pub struct HelloAck {
     pub protocol_version: u16,
     /// Number of brakes (1 or 2).
     pub brakes: u8,
-    /// Feature bits ([`FEATURE_FORCE_SENSOR`], [`FEATURE_FORCE_IS_TORQUE`]).
+    /// Feature bits ([`FEATURE_FORCE_SENSOR`], [`FEATURE_TORQUE_SENSOR`]).
     pub features: u8,
     /// Encoder counts per revolution of each brake shaft.
     pub counts_per_rev: [u32; 2],
@@ -434,10 +438,10 @@ pub const ST_FAULT_ENCODER: u16 = 1 << 3;
 pub const ST_FAULT_SUPPLY: u16 = 1 << 4;
 /// Status bit (fault): over-temperature.
 pub const ST_FAULT_OVERTEMP: u16 = 1 << 5;
-/// Status bit: force values are present in this feedback.
+/// Status bit: handle force values are present in this feedback.
 pub const ST_FORCE_VALID: u16 = 1 << 6;
-/// Status bit: the force values are shaft torques (mN·m) instead of a handle force.
-pub const ST_FORCE_IS_TORQUE: u16 = 1 << 7;
+/// Status bit: shaft torque values are present in this feedback.
+pub const ST_TORQUE_VALID: u16 = 1 << 7;
 /// Status bit: the last command's torque was clamped to the torque limit.
 pub const ST_TORQUE_CLAMPED: u16 = 1 << 8;
 /// All fault bits; any of them latches the brakes released until a fault reset.
@@ -457,9 +461,10 @@ pub struct Feedback {
     pub status: u16,
     /// Number of bad frames the board received (wrapping counter).
     pub rx_errors: u8,
-    /// Force sensor values: handle force in 0.01 N (x, y), or shaft torques in mN·m if
-    /// [`ST_FORCE_IS_TORQUE`]; present iff [`ST_FORCE_VALID`].
+    /// Hand force at the handle, 0.01 N (x, y); present iff [`ST_FORCE_VALID`].
     pub force: Option<[i16; 2]>,
+    /// Hand torque on each brake shaft, mN·m; present iff [`ST_TORQUE_VALID`].
+    pub torque: Option<[i16; 2]>,
 }
 
 /// A validated message.
@@ -513,8 +518,11 @@ impl Message {
             Message::Hello(_) => HELLO_LEN,
             Message::HelloAck(_) => HELLO_ACK_LEN,
             Message::Command(_) => COMMAND_LEN,
-            Message::Feedback(f) if f.force.is_some() => FEEDBACK_FORCE_LEN,
-            Message::Feedback(_) => FEEDBACK_LEN,
+            Message::Feedback(f) => {
+                FEEDBACK_LEN
+                    + if f.force.is_some() { 4 } else { 0 }
+                    + if f.torque.is_some() { 4 } else { 0 }
+            }
         }
     }
 
@@ -600,14 +608,12 @@ impl Message {
                 Ok(Message::Command(m))
             }
             Some(MessageType::Feedback) => {
-                // The status word (payload bytes 12–13) says whether force values follow.
+                // The status word (payload bytes 12–13) says which sensor values follow.
                 let status = le_u16(p, 12);
                 let with_force = status & ST_FORCE_VALID != 0;
-                let expected = if with_force {
-                    FEEDBACK_FORCE_LEN
-                } else {
-                    FEEDBACK_LEN
-                };
+                let with_torque = status & ST_TORQUE_VALID != 0;
+                let expected =
+                    FEEDBACK_LEN + if with_force { 4 } else { 0 } + if with_torque { 4 } else { 0 };
                 if p.len() < FEEDBACK_LEN {
                     return Err(ProtocolError::BadLength {
                         ty,
@@ -621,6 +627,7 @@ impl Message {
                 let status = r.u16();
                 let rx_errors = r.u8();
                 let force = with_force.then(|| [r.i16(), r.i16()]);
+                let torque = with_torque.then(|| [r.i16(), r.i16()]);
                 Ok(Message::Feedback(Feedback {
                     seq,
                     timestamp_us,
@@ -628,6 +635,7 @@ impl Message {
                     status,
                     rx_errors,
                     force,
+                    torque,
                 }))
             }
         }
@@ -670,16 +678,17 @@ impl Message {
                 for c in m.counts {
                     w.put(&c.to_le_bytes())?;
                 }
-                let status = match m.force {
-                    Some(_) => m.status | ST_FORCE_VALID,
-                    None => m.status & !ST_FORCE_VALID,
-                };
+                let mut status = m.status & !(ST_FORCE_VALID | ST_TORQUE_VALID);
+                if m.force.is_some() {
+                    status |= ST_FORCE_VALID;
+                }
+                if m.torque.is_some() {
+                    status |= ST_TORQUE_VALID;
+                }
                 w.put(&status.to_le_bytes())?;
                 w.put(&[m.rx_errors])?;
-                if let Some(f) = m.force {
-                    for v in f {
-                        w.put(&v.to_le_bytes())?;
-                    }
+                for v in m.force.iter().chain(m.torque.iter()).flatten() {
+                    w.put(&v.to_le_bytes())?;
                 }
             }
         }

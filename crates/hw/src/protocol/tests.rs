@@ -43,6 +43,7 @@ fn every_message_round_trips() {
         status: ST_ENABLED,
         rx_errors: 4,
         force: None,
+        torque: None,
     }));
     rt(Message::Feedback(Feedback {
         seq: 3,
@@ -51,6 +52,16 @@ fn every_message_round_trips() {
         status: ST_ENABLED | ST_FORCE_VALID,
         rx_errors: 0,
         force: Some([-250, 250]),
+        torque: None,
+    }));
+    rt(Message::Feedback(Feedback {
+        seq: 4,
+        timestamp_us: 7,
+        counts: [1, 2],
+        status: ST_ENABLED | ST_FORCE_VALID | ST_TORQUE_VALID,
+        rx_errors: 0,
+        force: Some([-250, 250]),
+        torque: Some([12, -34]),
     }));
 }
 
@@ -68,8 +79,19 @@ fn frame_sizes_are_as_documented() {
     });
     assert_eq!(fb.raw_len(), 24);
     assert_eq!(encode_frame(&fb, &mut buf).unwrap(), 26);
-    assert_eq!(MAX_RAW_LEN, 27);
-    assert_eq!(MAX_WIRE_LEN, 29);
+    let fb = Message::Feedback(Feedback {
+        force: Some([1, 1]),
+        torque: Some([1, 1]),
+        counts: [1, 1],
+        timestamp_us: 1,
+        ..Default::default()
+    });
+    assert_eq!(fb.raw_len(), 28);
+    assert_eq!(encode_frame(&fb, &mut buf).unwrap(), 30);
+    let fb = Message::Feedback(Feedback::default());
+    assert_eq!(encode_frame(&fb, &mut buf).unwrap(), 22);
+    assert_eq!(MAX_RAW_LEN, 28);
+    assert_eq!(MAX_WIRE_LEN, 30);
 }
 
 #[test]
@@ -207,14 +229,17 @@ fn arb_message() -> impl Strategy<Value = Message> {
             any::<[i32; 2]>(),
             any::<u16>(),
             any::<u8>(),
+            proptest::option::of(any::<[i16; 2]>()),
             proptest::option::of(any::<[i16; 2]>())
         )
-            .prop_map(|(seq, ts, counts, status, rx, force)| {
-                let status = if force.is_some() {
-                    status | ST_FORCE_VALID
-                } else {
-                    status & !ST_FORCE_VALID
-                };
+            .prop_map(|(seq, ts, counts, status, rx, force, torque)| {
+                let mut status = status & !(ST_FORCE_VALID | ST_TORQUE_VALID);
+                if force.is_some() {
+                    status |= ST_FORCE_VALID;
+                }
+                if torque.is_some() {
+                    status |= ST_TORQUE_VALID;
+                }
                 Message::Feedback(Feedback {
                     seq,
                     timestamp_us: ts,
@@ -222,6 +247,7 @@ fn arb_message() -> impl Strategy<Value = Message> {
                     status,
                     rx_errors: rx,
                     force,
+                    torque,
                 })
             }),
     ]
@@ -305,7 +331,7 @@ proptest! {
             if b.watchdog_tripped() || b.faults() != 0 {
                 prop_assert_eq!(out, [0, 0]);
             }
-            let _ = b.feedback(t, [0, 0], None);
+            let _ = b.feedback(t, [0, 0], None, None);
         }
     }
 }

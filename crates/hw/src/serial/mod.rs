@@ -19,9 +19,8 @@
 
 use crate::protocol::{
     self, version_major, Accumulator, Command, Feedback, Hello, HelloAck, Message, CMD_ENABLE,
-    CMD_FAULT_RESET, FEATURE_FORCE_IS_TORQUE, PROTOCOL_VERSION, ST_ENABLED, ST_FAULT_ENCODER,
-    ST_FAULT_MASK, ST_FAULT_OVERCURRENT, ST_FAULT_OVERTEMP, ST_FAULT_SUPPLY, ST_FORCE_IS_TORQUE,
-    ST_WATCHDOG_TRIPPED,
+    CMD_FAULT_RESET, PROTOCOL_VERSION, ST_ENABLED, ST_FAULT_ENCODER, ST_FAULT_MASK,
+    ST_FAULT_OVERCURRENT, ST_FAULT_OVERTEMP, ST_FAULT_SUPPLY, ST_WATCHDOG_TRIPPED,
 };
 use hapbrake_core::{BrakeCommand, Device, DeviceError, DeviceInfo, ErrorKind, Sensors, Vec2};
 use serialport::SerialPort;
@@ -487,14 +486,12 @@ impl SerialDevice {
             }
         }
         self.prev = Some((f.timestamp_us, f.counts));
-        let (mut hand_force, mut hand_torque) = (None, None);
-        if let Some([a, b]) = f.force {
-            if f.status & ST_FORCE_IS_TORQUE != 0 || info.features & FEATURE_FORCE_IS_TORQUE != 0 {
-                hand_torque = Some(Vec2::new(f32::from(a) * 1e-3, f32::from(b) * 1e-3));
-            } else {
-                hand_force = Some(Vec2::new(f32::from(a) * 1e-2, f32::from(b) * 1e-2));
-            }
-        }
+        let hand_force = f
+            .force
+            .map(|[a, b]| Vec2::new(f32::from(a) * 1e-2, f32::from(b) * 1e-2));
+        let hand_torque = f
+            .torque
+            .map(|[a, b]| Vec2::new(f32::from(a) * 1e-3, f32::from(b) * 1e-3));
         self.last_feedback = Some(*f);
         Ok(Sensors {
             timestamp_us: self.time_us,

@@ -56,7 +56,7 @@ fn spawn_board(
                         if seen.len() as u32 <= drop_first {
                             None
                         } else {
-                            Some(board.feedback(t, counts, Some([100, -200])))
+                            Some(board.feedback(t, counts, Some([100, -200]), Some([5, -7])))
                         }
                     }
                     _ => None,
@@ -109,6 +109,11 @@ fn handshake_tick_and_release_over_a_pty() {
     );
     assert!(s.qdot.y < 0.0);
     assert_eq!(s.hand_force, Some(Vec2::new(1.0, -2.0)));
+    let ht = s.hand_torque.unwrap();
+    assert!(
+        (ht - Vec2::new(0.005, -0.007)).abs().max_element() < 1e-6,
+        "{ht:?}"
+    );
     dev.deactivate().unwrap();
     stop.store(true, Ordering::Relaxed);
     let seen = h.join().unwrap();
