@@ -896,24 +896,71 @@ impl Acc {
 }
 
 #[cfg(test)]
-mod probe {
+mod tests {
+    use super::*;
+    use hapbrake_core::{AnyKinematics, TwoLink};
+
     #[test]
-    #[ignore]
-    fn probe() {
-        use hapbrake_core::ControllerKind::*;
-        for k in [Basic, Indirect] {
-            for ve in [100.0, 20.0] {
-                let s = super::Scenario::preset(super::ScenarioName::WallFollowing, k, ve).unwrap();
-                let m = s.run_metrics().unwrap();
-                eprintln!(
-                    "{} {ve}: sep {} minEn {} pen {:?} fhx {:?}",
-                    k.as_str(),
-                    m.separations,
-                    m.min_energy_n,
-                    m.mean_penetration_m,
-                    m.mean_abs_fh_x_n
-                );
-            }
+    fn names_round_trip() {
+        for n in ScenarioName::ALL {
+            assert_eq!(n.as_str().parse::<ScenarioName>().unwrap(), n);
         }
+        assert!("wall".parse::<ScenarioName>().is_err());
+        assert!(ve_divider(0.001, 300.0).is_err());
+        assert_eq!(ve_divider(0.001, 20.0).unwrap(), 50);
+    }
+
+    /// The plain two-link arm (eq. 3) with the brakes on the joints runs the same task.
+    #[test]
+    fn plain_two_link_arm_follows_the_wall() {
+        let mut s =
+            Scenario::preset(ScenarioName::WallFollowing, ControllerKind::Indirect, 100.0).unwrap();
+        s.model.kinematics = AnyKinematics::TwoLink(TwoLink::new(0.15, 0.15));
+        s.duration_s = 4.0;
+        let out = s.run().unwrap();
+        let m = &out.metrics;
+        assert!(m.first_contact_s.is_some(), "{m:?}");
+        assert_eq!(m.faults, 0);
+        assert_eq!(m.brake_positive_work_j, 0.0);
+        assert!(m.brake_work_j < 0.0);
+        // the handle moved along the wall
+        let last = out.records.last().unwrap();
+        assert!(last.true_x > 0.07, "{}", last.true_x);
+    }
+
+    #[test]
+    fn records_and_metrics_agree() {
+        let s =
+            Scenario::preset(ScenarioName::WallFollowing, ControllerKind::Basic, 100.0).unwrap();
+        let out = s.run().unwrap();
+        let m = &out.metrics;
+        assert_eq!(out.records.len() as u64, m.ticks);
+        let min_en = out
+            .records
+            .iter()
+            .map(|r| r.energy_n)
+            .fold(f64::INFINITY, f64::min);
+        assert_eq!(min_en, m.min_energy_n);
+        let max_pen = out
+            .records
+            .iter()
+            .map(|r| r.penetration_m)
+            .fold(0.0, f64::max);
+        assert_eq!(max_pen, m.max_penetration_m);
+        // separations: count the contact column's 1 → 0 edges
+        let edges = out
+            .records
+            .windows(2)
+            .filter(|w| w[0].contact && !w[1].contact)
+            .count() as u64;
+        assert_eq!(edges, m.separations);
+        let mut csv = Vec::new();
+        write_csv(&mut csv, &out.records[..3]).unwrap();
+        let text = String::from_utf8(csv).unwrap();
+        assert_eq!(text.lines().count(), 4);
+        assert_eq!(
+            text.lines().nth(1).unwrap().split(',').count(),
+            CSV_COLUMNS.split(',').count()
+        );
     }
 }
