@@ -374,6 +374,26 @@ fn fault_sensor_jump_releases() {
 }
 
 #[test]
+fn fault_implausible_speed_releases() {
+    let r = run(
+        MockDevice::new(|k| {
+            let mut s = steady(k);
+            if k == 40 {
+                s.qdot.x = 1.0e4;
+            }
+            Ok(s)
+        }),
+        1000,
+    );
+    assert_fault(
+        &r,
+        |x| matches!(x, ExitReason::Fault(Fault::SensorSpeed { joint: 0, .. })),
+        ExitCode::Fault,
+        41,
+    );
+}
+
+#[test]
 fn fault_leaving_the_workspace_releases() {
     let mut dev = MockDevice::new(|k| {
         let mut s = steady(k);

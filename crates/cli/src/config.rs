@@ -263,9 +263,16 @@ pub struct LoopConfig {
     pub workspace_max: [f64; 2],
     /// Largest plausible change of a brake-shaft angle in one tick, rad.
     pub max_q_jump_rad: f64,
+    /// Largest plausible brake-shaft speed, rad/s (a faster reading is a sensor fault).
+    #[serde(default = "default_max_qdot")]
+    pub max_qdot_rad_s: f64,
     /// Telemetry ring-buffer capacity, samples.
     #[serde(default = "default_log_buffer")]
     pub log_buffer: usize,
+}
+
+fn default_max_qdot() -> f64 {
+    500.0
 }
 
 fn default_log_buffer() -> usize {
@@ -505,6 +512,7 @@ impl Config {
             workspace_min: vec2(self.rt.workspace_min),
             workspace_max: vec2(self.rt.workspace_max),
             max_q_jump_rad: self.rt.max_q_jump_rad as f32,
+            max_qdot_rad_s: self.rt.max_qdot_rad_s as f32,
             max_consecutive_misses: self.rt.max_consecutive_misses,
         }
     }
@@ -806,6 +814,14 @@ impl Config {
             false,
             100.0,
             "0 < max_q_jump_rad ≤ 100 rad",
+        )?;
+        v.range(
+            "loop.max_qdot_rad_s",
+            l.max_qdot_rad_s,
+            0.0,
+            false,
+            1e5,
+            "0 < max_qdot_rad_s ≤ 100000 rad/s",
         )?;
         if !(16..=16_777_216).contains(&l.log_buffer) {
             return Err(self.invalid(
@@ -1239,6 +1255,7 @@ mod tests {
                 "[0.3, -0.4]",
             ),
             ("loop.max_q_jump_rad=0", "loop.max_q_jump_rad", "0"),
+            ("loop.max_qdot_rad_s=-5", "loop.max_qdot_rad_s", "-5"),
             ("loop.rate_hz=500", "loop.rate_hz", "500"),
             ("loop.log_buffer=1", "loop.log_buffer", "1"),
             ("sim.physics_rate_hz=1", "sim.physics_rate_hz", "1"),

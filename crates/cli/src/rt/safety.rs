@@ -17,6 +17,8 @@ pub struct SafetyLimits {
     pub workspace_max: Vec2,
     /// Largest plausible change of a brake-shaft angle in one tick, rad.
     pub max_q_jump_rad: f32,
+    /// Largest plausible brake-shaft speed, rad/s.
+    pub max_qdot_rad_s: f32,
     /// This many missed deadlines in a row are a fault.
     pub max_consecutive_misses: u32,
 }
@@ -27,6 +29,7 @@ impl Default for SafetyLimits {
             workspace_min: Vec2::splat(-0.3),
             workspace_max: Vec2::splat(0.3),
             max_q_jump_rad: 0.5,
+            max_qdot_rad_s: 500.0,
             max_consecutive_misses: 10,
         }
     }
@@ -81,6 +84,15 @@ pub enum Fault {
         /// The bound, rad.
         limit_rad: f32,
     },
+    /// A brake-shaft speed beyond the physical bound.
+    SensorSpeed {
+        /// Shaft index (0 or 1).
+        joint: usize,
+        /// The reading, rad/s.
+        qdot_rad_s: f32,
+        /// The bound, rad/s.
+        limit_rad_s: f32,
+    },
     /// The handle left the configured workspace.
     Workspace {
         /// The measured handle position, m.
@@ -107,6 +119,7 @@ impl Fault {
             Fault::Device { .. } => "device_error",
             Fault::SensorNotFinite => "sensor_not_finite",
             Fault::SensorJump { .. } => "sensor_jump",
+            Fault::SensorSpeed { .. } => "sensor_speed",
             Fault::Workspace { .. } => "left_workspace",
             Fault::Singular { .. } => "singular_configuration",
             Fault::MissingHandForce => "missing_hand_force",
@@ -129,6 +142,15 @@ impl std::fmt::Display for Fault {
             } => write!(
                 f,
                 "brake-shaft angle q{} jumped by {delta_rad} rad in one tick (limit loop.max_q_jump_rad = {limit_rad} rad)",
+                joint + 1
+            ),
+            Fault::SensorSpeed {
+                joint,
+                qdot_rad_s,
+                limit_rad_s,
+            } => write!(
+                f,
+                "brake-shaft speed qdot{} = {qdot_rad_s} rad/s is beyond the physical bound (loop.max_qdot_rad_s = {limit_rad_s} rad/s)",
                 joint + 1
             ),
             Fault::Workspace { position } => write!(
@@ -182,6 +204,15 @@ impl SafetyMonitor {
             && s.hand_force.is_none_or(|f| f.is_finite());
         if !finite {
             return Err(Fault::SensorNotFinite);
+        }
+        for (joint, w) in [s.qdot.x, s.qdot.y].into_iter().enumerate() {
+            if w.abs() > self.limits.max_qdot_rad_s {
+                return Err(Fault::SensorSpeed {
+                    joint,
+                    qdot_rad_s: w,
+                    limit_rad_s: self.limits.max_qdot_rad_s,
+                });
+            }
         }
         if let Some(prev) = self.prev_q {
             let d = (s.q - prev).abs();
@@ -252,6 +283,15 @@ mod tests {
         assert!(matches!(
             m.check_sensors(&sensors(Vec2::new(0.4, 1.0))),
             Err(Fault::SensorJump { joint: 1, .. })
+        ));
+        let fast = Sensors {
+            q: Vec2::new(0.4, 0.0),
+            qdot: Vec2::new(0.0, -600.0),
+            ..Sensors::default()
+        };
+        assert!(matches!(
+            m.check_sensors(&fast),
+            Err(Fault::SensorSpeed { joint: 1, .. })
         ));
         assert_eq!(
             m.check_sensors(&sensors(Vec2::new(f32::NAN, 0.0))),
