@@ -439,6 +439,7 @@ fn summary_json<E>(
         "missed_deadlines": o.map_or(0, |o| o.missed_deadlines),
         "overruns": o.map_or(0, |o| o.overruns),
         "jitter_us": q3(&st.lateness),
+        "period_error_us": q3(&st.period_error),
         "compute_us": {
             "read": q3(&st.read),
             "step": q3(&st.step),

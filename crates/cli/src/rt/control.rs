@@ -175,6 +175,10 @@ where
         let wake = clock.now();
         let lateness = wake.saturating_sub(deadline);
         stats.lateness.record(lateness);
+        if o.ticks > 0 {
+            let interval = wake.saturating_sub(o.last_wake_ns);
+            stats.period_error.record(interval.abs_diff(period));
+        }
         if stop.load(Ordering::Relaxed) {
             o.reason = ExitReason::Interrupted;
             let _ = dev.write(&BrakeCommand::RELEASE);

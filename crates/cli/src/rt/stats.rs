@@ -164,6 +164,8 @@ pub struct Quantiles {
 pub struct TimingStats {
     /// Wake-up lateness against the absolute deadline, ns.
     pub lateness: Histogram,
+    /// Period error `|wake_k − wake_{k−1} − T|`, ns.
+    pub period_error: Histogram,
     /// `Device::read`, ns.
     pub read: Histogram,
     /// `Controller::step` plus the safety checks, ns.
