@@ -10,8 +10,8 @@
 //!   (2 s; `HAPBRAKE_SOAK=1` for 10 s), printed; p99 asserted loosely (debug builds, CI).
 
 use hapbrake_cli::emulate::{
-    serve, EmulateError, EmulatorOptions, EmulatorReport, Faults, IntegratorPlant, Plant,
-    PlantSample, Protocol, Recorded, SimPlant,
+    serve, set_fifo_priority, EmulateError, EmulatorOptions, EmulatorReport, Faults,
+    IntegratorPlant, Plant, PlantSample, Protocol, Recorded, SimPlant,
 };
 use hapbrake_core::{
     AnyEnvironment, AnyKinematics, BrakeCommand, Controller, ControllerConfig, CoupledTendon,
@@ -31,12 +31,23 @@ struct Emu {
     _slave: TTYPort,
 }
 
-fn start(opts: EmulatorOptions, mut plant: Box<dyn Plant>) -> Emu {
+fn start(opts: EmulatorOptions, plant: Box<dyn Plant>) -> Emu {
+    start_with_priority(opts, plant, None)
+}
+
+fn start_with_priority(opts: EmulatorOptions, mut plant: Box<dyn Plant>, fifo: Option<u8>) -> Emu {
     let (mut master, slave) = TTYPort::pair().expect("pty pair");
     let path = slave.name().expect("pty name");
     let stop = Arc::new(AtomicBool::new(false));
     let s = stop.clone();
-    let handle = std::thread::spawn(move || serve(&mut master, &opts, plant.as_mut(), &s));
+    let handle = std::thread::spawn(move || {
+        if let Some(p) = fifo {
+            if let Err(e) = set_fifo_priority(p) {
+                println!("emulator thread: {e}");
+            }
+        }
+        serve(&mut master, &opts, plant.as_mut(), &s)
+    });
     Emu {
         stop,
         handle,
@@ -400,14 +411,22 @@ fn round_trip_latency_at_1khz() {
     } else {
         2
     };
-    let emu = start(
+    // Both sides under SCHED_FIFO where permitted (root, `ulimit -r`), as `hapbrake run`
+    // and `hapbrake emulate --fifo-priority` would be; otherwise the default scheduler.
+    let fifo = std::env::var("HAPBRAKE_FIFO")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(80u8);
+    let emu = start_with_priority(
         EmulatorOptions {
             protocol: Protocol::Serial,
             lockstep: false,
             ..EmulatorOptions::default()
         },
         Box::new(IntegratorPlant::default()),
+        Some(fifo),
     );
+    let host_rt = set_fifo_priority(fifo.saturating_sub(1).max(1));
     let mut dev = SerialDevice::open(&emu.path, relaxed()).unwrap();
     dev.configure().unwrap();
     dev.activate().unwrap();
@@ -448,7 +467,8 @@ fn round_trip_latency_at_1khz() {
         *rtt.last().unwrap(),
     );
     println!(
-        "pty round trip over {ticks} ticks at 1 kHz: p50 {p50} µs, p99 {p99} µs, max {max} µs, missed deadlines {missed}"
+        "pty round trip over {ticks} ticks at 1 kHz: p50 {p50} µs, p99 {p99} µs, max {max} µs, missed deadlines {missed} (host SCHED_FIFO: {})",
+        match host_rt { Ok(()) => "yes".to_string(), Err(e) => e }
     );
     // Loose bounds (debug build, shared CI machine); the report quotes release numbers.
     assert!(p50 < 1000, "p50 {p50} µs");

@@ -105,6 +105,27 @@ pub struct EmulateArgs {
     /// Write every command received to this CSV file.
     #[arg(long, value_name = "F")]
     pub record: Option<PathBuf>,
+    /// Run the emulator under SCHED_FIFO at this priority (1–99; needs root or
+    /// `ulimit -r`), so that it answers within tens of µs on a loaded machine.
+    #[arg(long, value_name = "PRIO")]
+    pub fifo_priority: Option<u8>,
+}
+
+/// Put the calling thread under SCHED_FIFO at `prio` (1–99). Errors say why not (usually
+/// a missing permission).
+pub fn set_fifo_priority(prio: u8) -> Result<(), String> {
+    use thread_priority::unix::{
+        set_thread_priority_and_policy, thread_native_id, RealtimeThreadSchedulePolicy,
+        ThreadSchedulePolicy,
+    };
+    use thread_priority::{ThreadPriority, ThreadPriorityValue};
+    let value = ThreadPriorityValue::try_from(prio).map_err(|e| e.to_string())?;
+    set_thread_priority_and_policy(
+        thread_native_id(),
+        ThreadPriority::Crossplatform(value),
+        ThreadSchedulePolicy::Realtime(RealtimeThreadSchedulePolicy::Fifo),
+    )
+    .map_err(|e| format!("SCHED_FIFO {prio} not permitted: {e:?}"))
 }
 
 /// What a [`Plant`] measures after a step.
@@ -880,6 +901,11 @@ pub fn make_plant(kind: PlantKind, period_s: f64) -> Result<Box<dyn Plant>, Emul
 pub fn run(args: EmulateArgs) -> Result<(), CliError> {
     let opts = options(&args).map_err(|e| CliError::new(crate::ExitCode::Usage, e))?;
     let mut plant = make_plant(args.plant, opts.period_s)?;
+    if let Some(p) = args.fifo_priority {
+        if let Err(e) = set_fifo_priority(p) {
+            eprintln!("hapbrake emulate: warning: {e}; running with the default scheduler");
+        }
+    }
     let stop = AtomicBool::new(false);
     let report = match &args.port {
         Some(path) => {
