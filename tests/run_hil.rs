@@ -75,8 +75,8 @@ fn run(backend: Backend, duration: f64, log: &Path) -> RunResult {
         // Tolerate a loaded CI machine (correctness, not timing) and the pty's latency.
         sets: vec![
             "loop.max_consecutive_misses=1000000".into(),
-            "serial.reply_timeout_ms=30".into(),
-            "canopen.pdo_timeout_ms=30".into(),
+            "serial.reply_timeout_ms=100".into(),
+            "canopen.pdo_timeout_ms=100".into(),
         ],
         controller: None,
         duration: Some(duration),

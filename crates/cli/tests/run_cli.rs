@@ -175,7 +175,13 @@ fn sigterm_releases_and_exits_5() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    std::thread::sleep(Duration::from_millis(700));
+    // Wait until the loop runs (the logger has flushed its first 64 KiB), so that the
+    // signal handler is surely installed, however slow the machine.
+    let waiting = Instant::now();
+    while std::fs::metadata(&log).map_or(0, |m| m.len()) == 0 {
+        assert!(waiting.elapsed() < Duration::from_secs(25), "no log rows");
+        std::thread::sleep(Duration::from_millis(20));
+    }
     let t = Instant::now();
     let status = Command::new("kill")
         .args(["-TERM", &child.id().to_string()])
