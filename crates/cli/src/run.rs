@@ -108,7 +108,7 @@ pub struct RunArgs {
     /// Print one JSON summary object on stdout.
     #[arg(long)]
     pub json: bool,
-    /// Do not ask for SCHED_FIFO, mlockall or CPU pinning.
+    /// Do not ask for SCHED_FIFO, mlockall, CPU pinning or /dev/cpu_dma_latency.
     #[arg(long)]
     pub no_rt: bool,
     /// Do not busy-wait before deadlines (sleep only).
