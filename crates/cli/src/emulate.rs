@@ -13,7 +13,8 @@
 //! [`IntegratorPlant`]). With `--lockstep` the plant steps exactly one control period
 //! per command (serial) or SYNC (CANopen), and board timestamps advance by exactly one
 //! period, so a run through the emulator reproduces the offline simulation; otherwise
-//! it steps by the wall-clock time between commands.
+//! it steps by the wall-clock time between commands, and the board's watchdog runs on
+//! the wall clock (in lockstep it is off: emulated time only advances with commands).
 //!
 //! Fault injection, counted in commands (serial) or SYNCs (CANopen), 1-based:
 //! `--drop-every N` (no answer to every N-th), `--corrupt-every N` (one byte of every N-th

@@ -430,10 +430,17 @@ mod bus {
     }
 
     impl SlcanBus {
-        /// Open the adapter on `path` (the serial baud rate matters only for real UART
-        /// adapters; USB CDC ones ignore it) and open the channel at `bitrate`.
+        /// Open the adapter on `path` and open the channel at `bitrate` (CAN bit rate,
+        /// bit/s). The serial baud rate is 3 Mbaud, which USB CDC adapters (CANable,
+        /// candleLight in slcan mode) ignore; see [`SlcanBus::open_with_baud`] for UART
+        /// adapters.
         pub fn open(path: &str, bitrate: u32) -> Result<Self, SlcanBusError> {
-            let port = serialport::new(path, 3_000_000)
+            Self::open_with_baud(path, bitrate, 3_000_000)
+        }
+
+        /// [`SlcanBus::open`] with an explicit serial baud rate, bit/s.
+        pub fn open_with_baud(path: &str, bitrate: u32, baud: u32) -> Result<Self, SlcanBusError> {
+            let port = serialport::new(path, baud)
                 .timeout(Duration::from_millis(10))
                 .open()
                 .map_err(|e| SlcanBusError::Io {

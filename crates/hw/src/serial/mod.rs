@@ -41,7 +41,7 @@ pub struct SerialConfig {
     pub handshake_timeout: Duration,
     /// How many Hellos `configure()` sends before giving up.
     pub handshake_attempts: u32,
-    /// Watchdog timeout asked of the board in every command, ms (1..=1000).
+    /// Watchdog timeout asked of the board in every command, ms (clamped to 1..=1000).
     pub watchdog_ms: u16,
     /// Consecutive feedbacks with a non-advancing board timestamp tolerated before a
     /// `Sensor` error.
@@ -338,7 +338,9 @@ impl SerialDevice {
     fn send_command(&mut self, mut cmd: Command) -> Result<u16, SerialError> {
         self.seq = self.seq.wrapping_add(1);
         cmd.seq = self.seq;
-        cmd.watchdog_ms = self.cfg.watchdog_ms;
+        // 0 would mean "board default"; above the protocol's maximum the board would
+        // reject the frame: keep it in 1..=1000 ms.
+        cmd.watchdog_ms = self.cfg.watchdog_ms.clamp(1, protocol::MAX_WATCHDOG_MS);
         self.last_cmd = cmd;
         self.send(&Message::Command(cmd))?;
         self.stats.commands += 1;
