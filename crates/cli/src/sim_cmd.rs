@@ -190,19 +190,30 @@ pub fn run(args: SimArgs) -> Result<(), CliError> {
         let columns: Vec<Column> = all
             .iter()
             .map(|(k, r)| Column {
-                title: format!("{} interface", k.as_str()),
+                title: if name == ScenarioName::SdofSpring {
+                    "SDOF brake interface (Fig. 4)".to_string()
+                } else {
+                    format!("{} interface", k.as_str())
+                },
                 panels: panels_for(
                     &Table::from_records(r),
                     (!wall.is_empty()).then(|| wall.clone()),
                 ),
             })
             .collect();
-        let title = format!(
-            "{}: VE at {} Hz, ΔE_nd = {:e} J",
-            name.as_str(),
-            scenario.ve_rate_hz(),
-            scenario.controller.delta_e_nd
-        );
+        let title = if name == ScenarioName::SdofSpring {
+            format!(
+                "sdof-spring: k_s = {:e} N/m, T = {} s, imposed velocity",
+                scenario.sdof.stiffness_n_m, scenario.sdof.period_s
+            )
+        } else {
+            format!(
+                "{}: VE at {} Hz, ΔE_nd = {:e} J",
+                name.as_str(),
+                scenario.ve_rate_hz(),
+                scenario.controller.delta_e_nd
+            )
+        };
         std::fs::write(path, render(&title, &columns))
             .map_err(|e| CliError::new(ExitCode::Failure, format!("{}: {e}", path.display())))?;
     }
