@@ -316,33 +316,42 @@ pub fn panels_for(t: &Table, wall: Option<Vec<(f64, f64)>>) -> Vec<Panel> {
     ]
 }
 
-/// Keep at most ≈`n` points per series: the min and max of each bucket of x, so that
-/// spikes survive.
+/// Keep at most ≈`n` points per series (plus line breaks): the min and max of each run of
+/// finite points in each bucket of x, so that spikes and gaps survive.
 fn decimate(points: &[(f64, f64)], n: usize) -> Vec<(f64, f64)> {
     if points.len() <= 2 * n {
         return points.to_vec();
     }
     let per = points.len().div_ceil(n);
     let mut out = Vec::with_capacity(2 * n + 2);
-    for chunk in points.chunks(per) {
-        if chunk.iter().any(|p| !p.1.is_finite() || !p.0.is_finite()) {
-            // keep breaks (NaN) and the finite points around them as they are
-            out.extend_from_slice(chunk);
-            continue;
+    let extremes = |run: &[(f64, f64)], out: &mut Vec<(f64, f64)>| {
+        if run.is_empty() {
+            return;
         }
         let (mut lo, mut hi) = (0, 0);
-        for (i, p) in chunk.iter().enumerate() {
-            if p.1 < chunk[lo].1 {
+        for (i, p) in run.iter().enumerate() {
+            if p.1 < run[lo].1 {
                 lo = i;
             }
-            if p.1 > chunk[hi].1 {
+            if p.1 > run[hi].1 {
                 hi = i;
             }
         }
         let (a, b) = if lo <= hi { (lo, hi) } else { (hi, lo) };
-        out.push(chunk[a]);
+        out.push(run[a]);
         if b != a {
-            out.push(chunk[b]);
+            out.push(run[b]);
+        }
+    };
+    for chunk in points.chunks(per) {
+        for (i, run) in chunk
+            .split(|p| !(p.0.is_finite() && p.1.is_finite()))
+            .enumerate()
+        {
+            if i > 0 {
+                out.push((f64::NAN, f64::NAN));
+            }
+            extremes(run, &mut out);
         }
     }
     out
@@ -540,7 +549,7 @@ fn draw_panel(s: &mut String, p: &Panel, x0: f64, y0: f64) {
         x0 as i64, y0 as i64
     );
     for se in &p.series {
-        let pts = decimate(&se.points, 1200);
+        let pts = decimate(&se.points, 700);
         let mut d = String::new();
         let mut pen_down = false;
         for (x, y) in pts {
