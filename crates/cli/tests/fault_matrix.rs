@@ -1,0 +1,1357 @@
+//! The fault matrix: every fault a user's device can meet, as an automated test of the
+//! real `hapbrake run` binary against the device emulator on a pseudo-terminal.
+//!
+//! The emulator (`hapbrake_cli::emulate::serve`, the logic of `hapbrake emulate`) runs in
+//! a thread of this test on the master side of a pty pair; the binary opens the slave
+//! (`--backend serial:/dev/pts/N` or `slcan:/dev/pts/N`), exactly as it opens a USB
+//! adapter. Faults come from the emulator's own injection (`Faults`: stop, fault, stale),
+//! from a [`Plant`] wrapper (an impossible encoder jump) or from a [`Tap`] on the link
+//! (a burst of corrupt frames, one late frame, a cut cable, lost heartbeats, a drive that
+//! leaves Operation enabled). A NaN cannot cross either wire (both carry integers), so
+//! that row drives the CLI's own `run::drive` in-process with a device that returns NaN.
+//!
+//! Every row asserts, where the fault allows it:
+//! - **release**: the brakes were braking before the fault, and the last command on the
+//!   wire (the emulator's `--record` file) is the release (serial: enable = 0, zero
+//!   torque; CANopen: zero target torque on both nodes);
+//! - **message**: exactly one `hapbrake: error: …` line on stderr naming the cause (no
+//!   panic, no backtrace, no Debug dump);
+//! - **exit code**: the distinct code of the cause (3 device, 4 safety fault, 5 signal, 1
+//!   log I/O);
+//! - **detection**: the fault is seen within a bounded number of ticks of its injection;
+//! - **log**: the CSV holds every sample up to the fault (rows + `log_dropped` =
+//!   `ticks` of the `--json` summary; the last row's `t` within a few ms of the end).
+//!
+//! Index (fault → test):
+//! - device disconnect mid-run → `disconnect_mid_run_is_a_device_error`
+//! - a burst of corrupt frames → `corrupt_burst_is_a_device_error_naming_the_bad_frame`
+//!   (a single corrupt frame is recovered: `single_corrupt_frame_is_recovered_by_a_resend`)
+//! - a frame arriving late → `late_frame_beyond_the_timeout_is_a_device_error`
+//! - a stale encoder → `stale_encoder_is_a_device_error`
+//! - an impossible jump in a sensor → `encoder_jump_is_a_safety_fault`
+//! - a NaN in a sensor → `nan_sensor_is_a_safety_fault`
+//! - the board reports a fault → `board_fault_is_a_device_error`
+//! - CANopen: EMCY → `canopen_emcy_is_a_device_error`; leaves Operation enabled →
+//!   `canopen_drive_leaving_operation_enabled_is_a_device_error`; heartbeat stops →
+//!   `canopen_heartbeat_loss_is_a_device_error`; node silent → `canopen_silent_node_is_a_device_error`
+//! - SocketCAN → `socketcan_rows_need_vcan` (skips, saying why, without `vcan0`)
+//! - N consecutive missed deadlines → `consecutive_missed_deadlines_are_a_safety_fault`
+//! - SIGINT, SIGTERM → `sigint_releases_and_exits_5`, `sigterm_releases_and_exits_5`
+//! - a full disk for the log → `full_disk_for_the_log_is_reported`
+//! - a singular arm configuration → `singular_configuration_is_a_safety_fault`
+//! - leaving the workspace → `leaving_the_workspace_is_a_safety_fault`
+//!
+//! The rows run one at a time (a lock), each bounded by a timeout that kills the child, so
+//! a hung binary fails the test instead of hanging CI.
+
+use hapbrake_cli::emulate::{
+    serve, EmulateError, EmulatorOptions, EmulatorReport, Faults, Plant, PlantSample, Protocol,
+    SimPlant,
+};
+use hapbrake_hw::serialport::{self, SerialPort, TTYPort};
+use std::io::{self, Read, Write};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+// ---------------------------------------------------------------------------------------
+// Harness: one row at a time, temp files, a bounded child.
+
+static SERIAL: Mutex<()> = Mutex::new(());
+
+fn one_at_a_time() -> MutexGuard<'static, ()> {
+    SERIAL.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("hapbrake-fault-matrix-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join(name);
+    let _ = std::fs::remove_file(&p);
+    p
+}
+
+/// `hapbrake run` on `backend`, no real-time scheduling (the test machine is shared), a
+/// JSON summary and a log. Missed deadlines are tolerated unless a row asks otherwise.
+fn run_cmd(backend: &str, log: &Path, duration_s: f64) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_hapbrake"));
+    c.args(["run", "--backend", backend, "--no-rt", "--json"])
+        .args(["--duration", &duration_s.to_string()])
+        .arg("--log")
+        .arg(log)
+        .stdin(Stdio::null());
+    c
+}
+
+/// A child that is killed if the test fails before it exits.
+struct Bounded {
+    child: Option<Child>,
+    out: PathBuf,
+    err: PathBuf,
+}
+
+impl Bounded {
+    fn spawn(mut cmd: Command, name: &str) -> Bounded {
+        let out = tmp(&format!("{name}.stdout"));
+        let err = tmp(&format!("{name}.stderr"));
+        cmd.stdout(std::fs::File::create(&out).unwrap())
+            .stderr(std::fs::File::create(&err).unwrap());
+        let child = cmd.spawn().expect("spawn hapbrake");
+        Bounded {
+            child: Some(child),
+            out,
+            err,
+        }
+    }
+
+    fn exited(&mut self) -> bool {
+        self.child
+            .as_mut()
+            .is_none_or(|c| c.try_wait().ok().flatten().is_some())
+    }
+
+    fn pid(&self) -> u32 {
+        self.child.as_ref().map_or(0, |c| c.id())
+    }
+
+    fn signal(&self, sig: &str) {
+        let ok = Command::new("kill")
+            .args([sig, &self.pid().to_string()])
+            .status()
+            .expect("kill")
+            .success();
+        assert!(ok, "kill {sig} failed");
+    }
+
+    /// Wait at most `limit`; on timeout kill the child and fail.
+    fn wait(mut self, limit: Duration) -> Outcome {
+        let t0 = Instant::now();
+        let mut child = self.child.take().expect("child");
+        let status = loop {
+            if let Some(s) = child.try_wait().expect("try_wait") {
+                break s;
+            }
+            if t0.elapsed() > limit {
+                let _ = child.kill();
+                let _ = child.wait();
+                let stderr = std::fs::read_to_string(&self.err).unwrap_or_default();
+                panic!("hapbrake did not exit within {limit:?}; killed. stderr:\n{stderr}");
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        };
+        let stdout = std::fs::read_to_string(&self.out).unwrap_or_default();
+        let stderr = std::fs::read_to_string(&self.err).unwrap_or_default();
+        let json = serde_json::from_str(stdout.trim()).unwrap_or(serde_json::Value::Null);
+        Outcome {
+            code: status.code(),
+            json,
+            stdout,
+            stderr,
+            wall: t0.elapsed(),
+        }
+    }
+}
+
+impl Drop for Bounded {
+    fn drop(&mut self) {
+        if let Some(c) = self.child.as_mut() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+#[derive(Debug)]
+struct Outcome {
+    code: Option<i32>,
+    json: serde_json::Value,
+    stdout: String,
+    stderr: String,
+    wall: Duration,
+}
+
+impl Outcome {
+    fn ticks(&self) -> u64 {
+        self.json["ticks"].as_u64().unwrap_or(0)
+    }
+
+    /// The one error line (without the `hapbrake: error: ` prefix); fails unless there is
+    /// exactly one and stderr has no panic, backtrace or Debug dump.
+    fn error_line(&self) -> &str {
+        let errors: Vec<&str> = self
+            .stderr
+            .lines()
+            .filter_map(|l| l.strip_prefix("hapbrake: error: "))
+            .collect();
+        assert_eq!(
+            errors.len(),
+            1,
+            "want one error line; stderr:\n{}",
+            self.stderr
+        );
+        for bad in [
+            "panicked",
+            "backtrace",
+            "RUST_BACKTRACE",
+            " { ",
+            "Custom {",
+            "Os {",
+        ] {
+            assert!(
+                !self.stderr.contains(bad),
+                "stderr has `{bad}`:\n{}",
+                self.stderr
+            );
+        }
+        errors[0]
+    }
+
+    fn expect(&self, code: i32, reason: &str) {
+        assert_eq!(
+            self.code,
+            Some(code),
+            "exit code; stderr:\n{}\nstdout:\n{}",
+            self.stderr,
+            self.stdout
+        );
+        assert_eq!(self.json["exit_reason"], reason, "{}", self.json);
+        assert_eq!(self.json["exit_code"], code, "{}", self.json);
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// The log and the record.
+
+struct LogRow {
+    t: f64,
+    tau: [f64; 2],
+}
+
+fn read_log(path: &Path) -> Vec<LogRow> {
+    let text = std::fs::read_to_string(path).unwrap_or_default();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).expect(name);
+    let (t, t1, t2) = (col("t"), col("tau1"), col("tau2"));
+    lines
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            let num = |i: usize| {
+                f.get(i)
+                    .and_then(|s| s.parse::<f64>().ok())
+                    .unwrap_or(f64::NAN)
+            };
+            LogRow {
+                t: num(t),
+                tau: [num(t1), num(t2)],
+            }
+        })
+        .collect()
+}
+
+/// Whether the faulting tick has a sample: a tick whose `read` failed has no sensors to
+/// log (the loop counts it in `ticks` and releases), every other tick is logged.
+#[derive(Clone, Copy, PartialEq)]
+enum Last {
+    Logged,
+    ReadFailed,
+}
+
+/// Every sample up to the fault is in the log, the last one at the end of the run.
+fn assert_log_complete(o: &Outcome, log: &Path, last_tick: Last) -> Vec<LogRow> {
+    let rows = read_log(log);
+    let dropped = o.json["log_dropped"].as_u64().expect("log_dropped");
+    let expect = match last_tick {
+        Last::Logged => o.ticks(),
+        Last::ReadFailed => o.ticks() - 1,
+    };
+    assert_eq!(
+        rows.len() as u64 + dropped,
+        expect,
+        "log rows + dropped vs ticks ({})",
+        o.json
+    );
+    assert_eq!(dropped, 0, "no sample dropped in a short run");
+    assert_eq!(o.json["log_written"], expect, "{}", o.json);
+    if let Some(last) = rows.last() {
+        let elapsed = o.json["elapsed_s"].as_f64().expect("elapsed_s");
+        // a failed read ends after the driver's timeouts (2 attempts × 250 ms here)
+        let slack = match last_tick {
+            Last::Logged => 0.2,
+            Last::ReadFailed => 0.2 + 2.0 * 0.25,
+        };
+        assert!(
+            last.t <= elapsed + 1e-6 && elapsed - last.t < slack,
+            "last row t = {} s, run ended at {elapsed} s",
+            last.t
+        );
+        let period = 1e-3;
+        let expect_t = (rows.len() as f64 - 1.0) * period;
+        assert!(
+            last.t + 1e-9 >= expect_t,
+            "last row t = {} s < (ticks − 1)·T = {expect_t} s",
+            last.t
+        );
+    }
+    rows
+}
+
+#[derive(Clone, Copy, Debug)]
+enum Rec {
+    Serial { enable: bool, torque: [i32; 2] },
+    Can { node: u8, target: i32 },
+}
+
+fn read_record(path: &Path) -> Vec<Rec> {
+    let text = std::fs::read_to_string(path).unwrap_or_default();
+    let mut lines = text.lines();
+    let header = lines.next().unwrap_or("");
+    let serial = header.starts_with("t_us,seq,enable");
+    lines
+        .filter_map(|l| {
+            let f: Vec<i64> = l.split(',').filter_map(|x| x.parse().ok()).collect();
+            if serial && f.len() == 5 {
+                Some(Rec::Serial {
+                    enable: f[2] != 0,
+                    torque: [f[3] as i32, f[4] as i32],
+                })
+            } else if !serial && f.len() == 4 {
+                Some(Rec::Can {
+                    node: f[1] as u8,
+                    target: f[3] as i32,
+                })
+            } else {
+                None
+            }
+        })
+        .collect()
+}
+
+/// The brakes were braking before the fault, and the last command on the wire releases.
+fn assert_released_on_the_wire(record: &Path) {
+    let r = read_record(record);
+    assert!(!r.is_empty(), "nothing recorded in {}", record.display());
+    let braking = r.iter().any(|c| match c {
+        Rec::Serial { enable, torque } => *enable && *torque != [0, 0],
+        Rec::Can { target, .. } => *target != 0,
+    });
+    assert!(
+        braking,
+        "the brakes never braked before the fault: vacuous row"
+    );
+    match r.last() {
+        Some(Rec::Serial { enable, torque }) => {
+            assert!(
+                !enable && *torque == [0, 0],
+                "last serial command is not the release: enable {enable}, torque {torque:?}"
+            );
+        }
+        Some(Rec::Can { .. }) => {
+            for node in [1u8, 2] {
+                let last = r.iter().rev().find_map(|c| match c {
+                    Rec::Can { node: n, target } if *n == node => Some(*target),
+                    _ => None,
+                });
+                assert_eq!(last, Some(0), "last target torque of node {node}");
+            }
+        }
+        None => unreachable!(),
+    }
+}
+
+/// The command index (1-based) of the first command in the record after which only
+/// releases follow: when the host released the brakes.
+fn release_index(record: &Path) -> usize {
+    let r = read_record(record);
+    let last_braking = r
+        .iter()
+        .rposition(|c| match c {
+            Rec::Serial { enable, torque } => *enable && *torque != [0, 0],
+            Rec::Can { target, .. } => *target != 0,
+        })
+        .unwrap_or(0);
+    last_braking + 2
+}
+
+// ---------------------------------------------------------------------------------------
+// The emulator in a thread, behind a tap that can damage the link.
+
+/// What the tap does with one write of the emulator (one reply frame on the serial link,
+/// one batch of lines on SLCAN).
+enum Act {
+    Pass,
+    Delay(Duration),
+    Cut,
+}
+
+type Tamper = Box<dyn FnMut(u64, &mut Vec<u8>) -> Act + Send>;
+
+/// The emulator's side of the link, wrapped: every write goes through `tamper`.
+struct Tap {
+    inner: TTYPort,
+    tamper: Tamper,
+    writes: Arc<AtomicU64>,
+    cut: bool,
+}
+
+fn cut_error() -> io::Error {
+    io::Error::new(io::ErrorKind::BrokenPipe, "link cut by the test")
+}
+
+impl Read for Tap {
+    fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
+        if self.cut {
+            return Err(cut_error());
+        }
+        self.inner.read(buf)
+    }
+}
+
+impl Write for Tap {
+    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+        if self.cut {
+            return Err(cut_error());
+        }
+        let n = self.writes.fetch_add(1, Ordering::Relaxed) + 1;
+        let mut bytes = buf.to_vec();
+        match (self.tamper)(n, &mut bytes) {
+            Act::Pass => {}
+            Act::Delay(d) => std::thread::sleep(d),
+            Act::Cut => {
+                self.cut = true;
+                return Err(cut_error());
+            }
+        }
+        self.inner.write_all(&bytes)?;
+        Ok(buf.len())
+    }
+    fn flush(&mut self) -> io::Result<()> {
+        self.inner.flush()
+    }
+}
+
+macro_rules! delegate {
+    ($($name:ident(&self $(, $a:ident: $t:ty)*) -> $r:ty;)* | $($mname:ident(&mut self $(, $ma:ident: $mt:ty)*) -> $mr:ty;)*) => {
+        $(fn $name(&self $(, $a: $t)*) -> $r { self.inner.$name($($a),*) })*
+        $(fn $mname(&mut self $(, $ma: $mt)*) -> $mr { self.inner.$mname($($ma),*) })*
+    };
+}
+
+impl SerialPort for Tap {
+    delegate! {
+        name(&self) -> Option<String>;
+        baud_rate(&self) -> serialport::Result<u32>;
+        data_bits(&self) -> serialport::Result<serialport::DataBits>;
+        flow_control(&self) -> serialport::Result<serialport::FlowControl>;
+        parity(&self) -> serialport::Result<serialport::Parity>;
+        stop_bits(&self) -> serialport::Result<serialport::StopBits>;
+        timeout(&self) -> Duration;
+        bytes_to_read(&self) -> serialport::Result<u32>;
+        bytes_to_write(&self) -> serialport::Result<u32>;
+        clear(&self, b: serialport::ClearBuffer) -> serialport::Result<()>;
+        try_clone(&self) -> serialport::Result<Box<dyn SerialPort>>;
+        set_break(&self) -> serialport::Result<()>;
+        clear_break(&self) -> serialport::Result<()>;
+        |
+        set_baud_rate(&mut self, b: u32) -> serialport::Result<()>;
+        set_data_bits(&mut self, d: serialport::DataBits) -> serialport::Result<()>;
+        set_flow_control(&mut self, f: serialport::FlowControl) -> serialport::Result<()>;
+        set_parity(&mut self, p: serialport::Parity) -> serialport::Result<()>;
+        set_stop_bits(&mut self, s: serialport::StopBits) -> serialport::Result<()>;
+        set_timeout(&mut self, t: Duration) -> serialport::Result<()>;
+        write_request_to_send(&mut self, l: bool) -> serialport::Result<()>;
+        write_data_terminal_ready(&mut self, l: bool) -> serialport::Result<()>;
+        read_clear_to_send(&mut self) -> serialport::Result<bool>;
+        read_data_set_ready(&mut self) -> serialport::Result<bool>;
+        read_ring_indicator(&mut self) -> serialport::Result<bool>;
+        read_carrier_detect(&mut self) -> serialport::Result<bool>;
+    }
+}
+
+struct Emu {
+    stop: Arc<AtomicBool>,
+    handle: Option<JoinHandle<Result<EmulatorReport, EmulateError>>>,
+    path: String,
+    record: PathBuf,
+    writes: Arc<AtomicU64>,
+    _slave: TTYPort,
+}
+
+impl Emu {
+    fn start(
+        name: &str,
+        protocol: Protocol,
+        faults: Faults,
+        mut plant: Box<dyn Plant>,
+        tamper: Tamper,
+    ) -> Emu {
+        let (master, slave) = TTYPort::pair().expect("pty pair");
+        let path = slave.name().expect("pty name");
+        let record = tmp(&format!("{name}.record.csv"));
+        let opts = EmulatorOptions {
+            protocol,
+            faults,
+            lockstep: true,
+            record: Some(record.clone()),
+            ..EmulatorOptions::default()
+        };
+        let writes = Arc::new(AtomicU64::new(0));
+        let mut tap = Tap {
+            inner: master,
+            tamper,
+            writes: writes.clone(),
+            cut: false,
+        };
+        let stop = Arc::new(AtomicBool::new(false));
+        let s = stop.clone();
+        let handle = std::thread::spawn(move || serve(&mut tap, &opts, plant.as_mut(), &s));
+        Emu {
+            stop,
+            handle: Some(handle),
+            path,
+            record,
+            writes,
+            _slave: slave,
+        }
+    }
+
+    fn backend(&self, protocol: Protocol) -> String {
+        match protocol {
+            Protocol::Serial => format!("serial:{}", self.path),
+            Protocol::Slcan => format!("slcan:{}", self.path),
+        }
+    }
+
+    /// Stop the emulator thread; its report (or error, for a cut link).
+    fn finish(mut self) -> Result<EmulatorReport, EmulateError> {
+        self.stop.store(true, Ordering::Relaxed);
+        self.handle
+            .take()
+            .expect("handle")
+            .join()
+            .expect("emulator thread")
+    }
+}
+
+impl Drop for Emu {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(h) = self.handle.take() {
+            let _ = h.join();
+        }
+    }
+}
+
+/// The seq of a board Feedback frame (the seq of the command it answers), if `b` is one.
+/// The host sends Hello (seq 1), activate's release (seq 2), then one command per tick:
+/// tick k reads the feedback of seq k + 2.
+fn feedback_seq(b: &[u8]) -> Option<u16> {
+    match hapbrake_hw::protocol::decode_frame(b) {
+        Ok(hapbrake_hw::protocol::Message::Feedback(f)) => Some(f.seq),
+        _ => None,
+    }
+}
+
+fn damage(b: &mut [u8]) {
+    let i = b.len() / 2;
+    b[i] ^= 0x5A;
+    if b[i] == 0 {
+        b[i] = 0x5A;
+    }
+}
+
+fn pass() -> Tamper {
+    Box::new(|_, _| Act::Pass)
+}
+
+/// The paper's device and wall, with a hand that starts 2 mm from the wall (contact, so
+/// braking, within ≈0.1 s) and `edit` applied to the simulator's parameters.
+fn sim_plant(edit: impl FnOnce(&mut hapbrake_sim::SimParams)) -> Box<dyn Plant> {
+    let mut p = hapbrake_sim::SimParams::default();
+    p.hand.start_gap_m = 0.002;
+    p.hand.dwell_s = 0.05;
+    edit(&mut p);
+    let env = hapbrake_core::AnyEnvironment::Plane(hapbrake_core::PlaneWall::paper());
+    let sim =
+        hapbrake_sim::Simulator::new(hapbrake_sim::DeviceModel::paper(), p, &env, 0.001).unwrap();
+    Box::new(SimPlant::new(sim))
+}
+
+/// A loaded test machine stalls threads for up to ≈ 100 ms (seen here with four
+/// compilers running): the rows tolerate missed deadlines (except the deadline row) and
+/// give the drivers 250 ms to answer, so that only the injected fault ends a run.
+const TOLERANT: &str = "loop.max_consecutive_misses=1000000";
+const SERIAL_TIMEOUT: &str = "serial.reply_timeout_ms=250";
+const PDO_TIMEOUT: &str = "canopen.pdo_timeout_ms=250";
+const HEARTBEAT_TIMEOUT: &str = "canopen.heartbeat_timeout_ms=2000";
+
+/// The fault tick reported in the message, `… at tick N; …`.
+fn fault_tick(msg: &str) -> u64 {
+    msg.split(" at tick ")
+        .nth(1)
+        .and_then(|s| s.split(|c: char| !c.is_ascii_digit()).next())
+        .and_then(|s| s.parse().ok())
+        .unwrap_or_else(|| panic!("no `at tick N` in: {msg}"))
+}
+
+/// Serial-link row: the emulator with `faults`/`plant`/`tamper`, the binary for at most
+/// `duration_s`; returns the outcome, the log path and the emulator.
+fn serial_row(
+    name: &str,
+    faults: Faults,
+    plant: Box<dyn Plant>,
+    tamper: Tamper,
+    duration_s: f64,
+    sets: &[&str],
+) -> (Outcome, PathBuf, Emu) {
+    let emu = Emu::start(name, Protocol::Serial, faults, plant, tamper);
+    let log = tmp(&format!("{name}.csv"));
+    let mut cmd = run_cmd(&emu.backend(Protocol::Serial), &log, duration_s);
+    cmd.args(["--set", SERIAL_TIMEOUT]);
+    for s in sets {
+        cmd.args(["--set", s]);
+    }
+    let o = Bounded::spawn(cmd, name).wait(Duration::from_secs(20));
+    (o, log, emu)
+}
+
+// ---------------------------------------------------------------------------------------
+// The rows: serial board.
+
+#[test]
+fn disconnect_mid_run_is_a_device_error() {
+    let _one = one_at_a_time();
+    // the cable is pulled before the feedback of seq 400: the emulator's port is gone,
+    // the host's reads fail
+    let cut_at = 400;
+    let (o, log, emu) = serial_row(
+        "disconnect",
+        Faults::default(),
+        sim_plant(|_| {}),
+        Box::new(move |_, b| match feedback_seq(b) {
+            Some(seq) if seq >= cut_at => Act::Cut,
+            _ => Act::Pass,
+        }),
+        10.0,
+        &[TOLERANT],
+    );
+    o.expect(3, "device_error");
+    let msg = o.error_line();
+    assert!(
+        msg.contains(&emu.path) && msg.contains("brakes released"),
+        "{msg}"
+    );
+    // A pulled cable is a read error (EIO) or, if the kernel reports nothing, a timeout.
+    assert!(
+        msg.contains("Disconnected") || msg.contains("Timeout"),
+        "names the cause: {msg}"
+    );
+    let tick = fault_tick(msg);
+    // seq 400 is read at tick 398
+    assert!(
+        (u64::from(cut_at) - 3..=u64::from(cut_at)).contains(&tick),
+        "detected at tick {tick}, cut after reply {cut_at}"
+    );
+    assert_log_complete(&o, &log, Last::ReadFailed);
+    // The host cannot reach a board whose cable is gone; the board's watchdog releases
+    // (tests/hil_serial.rs `watchdog_releases_the_brakes_when_commands_stop`). What the
+    // wire carried before the cut was braking:
+    let r = read_record(&emu.record);
+    assert!(r
+        .iter()
+        .any(|c| matches!(c, Rec::Serial { enable: true, torque } if *torque != [0, 0])));
+    assert!(emu.finish().is_err(), "the emulator's port was cut");
+}
+
+#[test]
+fn corrupt_burst_is_a_device_error_naming_the_bad_frame() {
+    let _one = one_at_a_time();
+    // the feedbacks of seq 300..310 damaged: the resend (seq 301) is damaged too
+    let (o, log, emu) = serial_row(
+        "corrupt-burst",
+        Faults::default(),
+        sim_plant(|_| {}),
+        Box::new(|_, b| {
+            if feedback_seq(b).is_some_and(|s| (300..310).contains(&s)) {
+                damage(b);
+            }
+            Act::Pass
+        }),
+        10.0,
+        &[TOLERANT],
+    );
+    o.expect(3, "device_error");
+    let msg = o.error_line();
+    assert!(
+        msg.contains("Timeout") && msg.contains("brakes released"),
+        "{msg}"
+    );
+    assert!(msg.contains("bad frame"), "names the bad frame: {msg}");
+    let tick = fault_tick(msg);
+    assert!((296..=300).contains(&tick), "detected at tick {tick}");
+    assert_log_complete(&o, &log, Last::ReadFailed);
+    assert_released_on_the_wire(&emu.record);
+}
+
+#[test]
+fn single_corrupt_frame_is_recovered_by_a_resend() {
+    let _one = one_at_a_time();
+    let (o, log, emu) = serial_row(
+        "corrupt-one",
+        Faults::default(),
+        sim_plant(|_| {}),
+        Box::new(|_, b| {
+            if feedback_seq(b) == Some(300) {
+                damage(b);
+            }
+            Act::Pass
+        }),
+        0.6,
+        &[TOLERANT],
+    );
+    o.expect(0, "completed");
+    assert_eq!(o.ticks(), 600);
+    assert_log_complete(&o, &log, Last::Logged);
+    // the run ends with the release too
+    assert_released_on_the_wire(&emu.record);
+    assert!(
+        read_record(&emu.record).len() > 600,
+        "the resend is on the wire"
+    );
+}
+
+#[test]
+fn late_frame_beyond_the_timeout_is_a_device_error() {
+    let _one = one_at_a_time();
+    // the feedback of seq 300 arrives 600 ms late: longer than 2 attempts × 250 ms
+    let (o, log, emu) = serial_row(
+        "late",
+        Faults::default(),
+        sim_plant(|_| {}),
+        Box::new(|_, b| {
+            if feedback_seq(b) == Some(300) {
+                Act::Delay(Duration::from_millis(600))
+            } else {
+                Act::Pass
+            }
+        }),
+        10.0,
+        &[TOLERANT],
+    );
+    o.expect(3, "device_error");
+    let msg = o.error_line();
+    assert!(
+        msg.contains("Timeout") && msg.to_lowercase().contains("no feedback from the board"),
+        "{msg}"
+    );
+    let tick = fault_tick(msg);
+    assert!((297..=302).contains(&tick), "detected at tick {tick}");
+    assert_log_complete(&o, &log, Last::ReadFailed);
+    assert_released_on_the_wire(&emu.record);
+}
+
+#[test]
+fn stale_encoder_is_a_device_error() {
+    let _one = one_at_a_time();
+    let (o, log, emu) = serial_row(
+        "stale",
+        Faults {
+            stale_encoder_after: Some(300),
+            ..Faults::default()
+        },
+        sim_plant(|_| {}),
+        pass(),
+        10.0,
+        &[TOLERANT],
+    );
+    o.expect(3, "device_error");
+    let msg = o.error_line();
+    assert!(
+        msg.contains("stale sample") && msg.contains("Sensor"),
+        "{msg}"
+    );
+    let tick = fault_tick(msg);
+    // frozen from command 301 (read at tick 300), three stale ticks tolerated
+    assert!((300..=304).contains(&tick), "detected at tick {tick}");
+    assert_log_complete(&o, &log, Last::ReadFailed);
+    assert_released_on_the_wire(&emu.record);
+}
+
+#[test]
+fn board_fault_is_a_device_error() {
+    let _one = one_at_a_time();
+    let (o, log, emu) = serial_row(
+        "board-fault",
+        Faults {
+            fault_after: Some(300),
+            ..Faults::default()
+        },
+        sim_plant(|_| {}),
+        pass(),
+        10.0,
+        &[TOLERANT],
+    );
+    o.expect(3, "device_error");
+    let msg = o.error_line();
+    assert!(
+        msg.contains("board fault") && msg.contains("over-current"),
+        "{msg}"
+    );
+    let tick = fault_tick(msg);
+    assert!((297..=301).contains(&tick), "detected at tick {tick}");
+    assert_log_complete(&o, &log, Last::ReadFailed);
+    assert_released_on_the_wire(&emu.record);
+}
+
+/// A plant whose encoder 1 jumps by `jump` counts from step `at` on (a slipping encoder
+/// disc, a glitch in the counter).
+struct JumpPlant {
+    inner: Box<dyn Plant>,
+    at: u64,
+    steps: u64,
+    jump: i32,
+}
+
+impl Plant for JumpPlant {
+    fn counts_per_rev(&self) -> [u32; 2] {
+        self.inner.counts_per_rev()
+    }
+    fn torque_limit(&self) -> [f32; 2] {
+        self.inner.torque_limit()
+    }
+    fn sensors(&self) -> (bool, bool) {
+        self.inner.sensors()
+    }
+    fn step(&mut self, t: [f32; 2], dt: f64) -> PlantSample {
+        self.steps += 1;
+        let mut s = self.inner.step(t, dt);
+        if self.steps >= self.at {
+            s.counts[0] = s.counts[0].wrapping_add(self.jump);
+        }
+        s
+    }
+}
+
+#[test]
+fn encoder_jump_is_a_safety_fault() {
+    let _one = one_at_a_time();
+    // 4096 counts of 16384 = 1.57 rad in one tick (limit loop.max_q_jump_rad = 0.5)
+    let plant = Box::new(JumpPlant {
+        inner: sim_plant(|_| {}),
+        at: 300,
+        steps: 0,
+        jump: 4096,
+    });
+    let (o, log, emu) = serial_row("jump", Faults::default(), plant, pass(), 10.0, &[TOLERANT]);
+    // The angle jump implies an impossible shaft speed too: whichever check sees it
+    // first names it (the speed check runs first).
+    assert_eq!(o.code, Some(4), "{}", o.stderr);
+    let reason = o.json["exit_reason"].as_str().unwrap_or("");
+    assert!(
+        reason == "sensor_jump" || reason == "sensor_speed",
+        "{reason}"
+    );
+    let msg = o.error_line();
+    assert!(
+        (msg.contains("q1 jumped by") && msg.contains("max_q_jump_rad"))
+            || (msg.contains("qdot1") && msg.contains("max_qdot_rad_s")),
+        "{msg}"
+    );
+    let tick = fault_tick(msg);
+    // step 300 answers command 300, read at tick 299: the same tick
+    assert!((298..=300).contains(&tick), "detected at tick {tick}");
+    let rows = assert_log_complete(&o, &log, Last::Logged);
+    // the faulting tick is logged with the release as the torque written
+    let last = rows.last().expect("rows");
+    assert_eq!(last.tau, [0.0, 0.0], "the faulting tick wrote the release");
+    assert_released_on_the_wire(&emu.record);
+    // the release went out on the faulting tick itself: no braking command after it
+    assert!(release_index(&emu.record) <= tick as usize + 3);
+}
+
+#[test]
+fn consecutive_missed_deadlines_are_a_safety_fault() {
+    let _one = one_at_a_time();
+    // From seq 300 on every answer takes 3 ms: every tick ends after its deadline (but
+    // within the reply timeout), the loop falls behind by 2 ms a tick.
+    // loop.max_consecutive_misses = 200: a stall of 200 ms or more is needed to reach it
+    // by accident on a loaded machine; should that happen before the injection, the run
+    // is retried (twice).
+    const N: u64 = 200;
+    for attempt in 1..=3 {
+        let (o, log, emu) = serial_row(
+            "deadlines",
+            Faults::default(),
+            sim_plant(|_| {}),
+            Box::new(|_, b| {
+                if feedback_seq(b).is_some_and(|s| s >= 300) {
+                    Act::Delay(Duration::from_millis(3))
+                } else {
+                    Act::Pass
+                }
+            }),
+            10.0,
+            &[&format!("loop.max_consecutive_misses={N}")],
+        );
+        o.expect(4, "missed_deadlines");
+        let msg = o.error_line();
+        assert!(
+            msg.contains(&format!("{N} consecutive missed deadlines"))
+                && msg.contains("max_consecutive_misses"),
+            "{msg}"
+        );
+        let tick = fault_tick(msg);
+        if tick < 298 + N - 2 && attempt < 3 {
+            println!("attempt {attempt}: stalled before the injection (tick {tick}); again");
+            continue;
+        }
+        // N misses in a row from tick 298 on: the fault at tick 298 + N − 1
+        assert!(
+            (298 + N - 2..=298 + N + 2).contains(&tick),
+            "detected at tick {tick}"
+        );
+        assert!(
+            o.json["missed_deadlines"].as_u64().unwrap() >= N,
+            "{}",
+            o.json
+        );
+        assert_log_complete(&o, &log, Last::Logged);
+        assert_released_on_the_wire(&emu.record);
+        return;
+    }
+}
+
+fn signal_row(name: &str, sig: &str) {
+    let _one = one_at_a_time();
+    let emu = Emu::start(
+        name,
+        Protocol::Serial,
+        Faults::default(),
+        sim_plant(|_| {}),
+        pass(),
+    );
+    let log = tmp(&format!("{name}.csv"));
+    let mut cmd = run_cmd(&emu.backend(Protocol::Serial), &log, 30.0);
+    cmd.args(["--set", TOLERANT, "--set", SERIAL_TIMEOUT]);
+    let mut child = Bounded::spawn(cmd, name);
+    // wait until the brakes are braking (≥ 400 commands on the wire), at most 10 s
+    let t0 = Instant::now();
+    while emu.writes.load(Ordering::Relaxed) < 400 {
+        assert!(
+            t0.elapsed() < Duration::from_secs(10),
+            "the run did not start"
+        );
+        if child.exited() {
+            panic!(
+                "hapbrake ended before the signal: {:?}",
+                child.wait(Duration::from_secs(1))
+            );
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let sent = Instant::now();
+    child.signal(sig);
+    let o = child.wait(Duration::from_secs(10));
+    assert!(
+        sent.elapsed() < Duration::from_secs(2),
+        "took {:?} to stop",
+        sent.elapsed()
+    );
+    o.expect(5, "interrupted");
+    let msg = o.error_line();
+    assert!(
+        msg.contains("interrupted by a signal") && msg.contains("brakes released"),
+        "{msg}"
+    );
+    assert!(o.ticks() >= 399 && o.ticks() < 30_000, "{}", o.ticks());
+    assert_log_complete(&o, &log, Last::Logged);
+    assert_released_on_the_wire(&emu.record);
+    assert!(o.wall < Duration::from_secs(15));
+}
+
+#[test]
+fn sigint_releases_and_exits_5() {
+    signal_row("sigint", "-INT");
+}
+
+#[test]
+fn sigterm_releases_and_exits_5() {
+    signal_row("sigterm", "-TERM");
+}
+
+#[test]
+fn full_disk_for_the_log_is_reported() {
+    let _one = one_at_a_time();
+    let full = Path::new("/dev/full");
+    if !full.exists() {
+        println!("skipped: /dev/full does not exist here (it gives ENOSPC on write)");
+        return;
+    }
+    let emu = Emu::start(
+        "full",
+        Protocol::Serial,
+        Faults::default(),
+        sim_plant(|_| {}),
+        pass(),
+    );
+    let mut cmd = run_cmd(&emu.backend(Protocol::Serial), full, 1.0);
+    cmd.args(["--set", TOLERANT, "--set", SERIAL_TIMEOUT]);
+    let o = Bounded::spawn(cmd, "full").wait(Duration::from_secs(20));
+    assert_eq!(o.code, Some(1), "log I/O error: exit 1; {}", o.stderr);
+    let msg = o.error_line();
+    assert!(
+        msg.contains("/dev/full") && msg.contains("No space left on device"),
+        "{msg}"
+    );
+    // nothing reached the disk, and the summary says so
+    assert!(
+        o.json["log_written"].as_u64().unwrap() < o.ticks(),
+        "{}",
+        o.json
+    );
+    assert_eq!(o.json["exit_code"], 1, "{}", o.json);
+    assert_released_on_the_wire(&emu.record);
+}
+
+#[test]
+fn singular_configuration_is_a_safety_fault() {
+    let _one = one_at_a_time();
+    // The hand pulls the handle along the wall beyond the arm's reach (|p| → l1 + l2 =
+    // 0.3 m at x ≈ 0.224 m on y = 0.2 m): the arm stretches into the singularity.
+    let plant = sim_plant(|p| {
+        p.hand.path_start_m = 0.2;
+        p.hand.tangential_speed_m_s = 0.1;
+        p.hand.path_length_m = 0.1;
+    });
+    let (o, log, emu) = serial_row(
+        "singular",
+        Faults::default(),
+        plant,
+        pass(),
+        10.0,
+        &[TOLERANT],
+    );
+    o.expect(4, "singular_configuration");
+    let msg = o.error_line();
+    assert!(
+        msg.contains("singular configuration") && msg.contains("det J"),
+        "{msg}"
+    );
+    let rows = assert_log_complete(&o, &log, Last::Logged);
+    assert_eq!(rows.last().unwrap().tau, [0.0, 0.0]);
+    assert_released_on_the_wire(&emu.record);
+}
+
+#[test]
+fn leaving_the_workspace_is_a_safety_fault() {
+    let _one = one_at_a_time();
+    // The workspace ends at x = 0.1 m; the hand moves along the wall from x = 0.06 m at
+    // 0.1 m/s.
+    let plant = sim_plant(|p| p.hand.tangential_speed_m_s = 0.1);
+    let (o, log, emu) = serial_row(
+        "workspace",
+        Faults::default(),
+        plant,
+        pass(),
+        10.0,
+        &[TOLERANT, "loop.workspace_max=[0.1, 0.3]"],
+    );
+    o.expect(4, "left_workspace");
+    let msg = o.error_line();
+    assert!(
+        msg.contains("left the workspace") && msg.contains("loop.workspace_min/max"),
+        "{msg}"
+    );
+    let rows = assert_log_complete(&o, &log, Last::Logged);
+    assert_eq!(rows.last().unwrap().tau, [0.0, 0.0]);
+    assert_released_on_the_wire(&emu.record);
+}
+
+// ---------------------------------------------------------------------------------------
+// CANopen over SLCAN.
+
+fn slcan_row(name: &str, faults: Faults, tamper: Tamper, sets: &[&str]) -> (Outcome, PathBuf, Emu) {
+    let emu = Emu::start(name, Protocol::Slcan, faults, sim_plant(|_| {}), tamper);
+    let log = tmp(&format!("{name}.csv"));
+    let mut cmd = run_cmd(&emu.backend(Protocol::Slcan), &log, 10.0);
+    cmd.args(["--set", PDO_TIMEOUT]);
+    if !sets
+        .iter()
+        .any(|s| s.starts_with("canopen.heartbeat_timeout_ms"))
+    {
+        cmd.args(["--set", HEARTBEAT_TIMEOUT]);
+    }
+    for s in sets {
+        cmd.args(["--set", s]);
+    }
+    let o = Bounded::spawn(cmd, name).wait(Duration::from_secs(20));
+    (o, log, emu)
+}
+
+/// Rewrite or drop SLCAN lines of one batch: `f` gets each line (without its `\r`) and
+/// returns the line to send instead, or `None` to drop it.
+fn edit_lines(bytes: &mut Vec<u8>, mut f: impl FnMut(&str) -> Option<String>) {
+    let text = String::from_utf8_lossy(bytes).into_owned();
+    let mut out = Vec::with_capacity(bytes.len());
+    for piece in text.split_inclusive('\r') {
+        let (line, cr) = match piece.strip_suffix('\r') {
+            Some(l) => (l, true),
+            None => (piece, false),
+        };
+        if line.is_empty() {
+            out.extend_from_slice(piece.as_bytes());
+            continue;
+        }
+        if let Some(l) = f(line) {
+            out.extend_from_slice(l.as_bytes());
+            if cr {
+                out.push(b'\r');
+            }
+        }
+    }
+    *bytes = out;
+}
+
+#[test]
+fn canopen_emcy_is_a_device_error() {
+    let _one = one_at_a_time();
+    let (o, log, emu) = slcan_row(
+        "emcy",
+        Faults {
+            fault_after: Some(300),
+            ..Faults::default()
+        },
+        pass(),
+        &[TOLERANT],
+    );
+    o.expect(3, "device_error");
+    let msg = o.error_line();
+    assert!(
+        msg.contains("node 2") && msg.contains("EMCY 0x2310"),
+        "{msg}"
+    );
+    let tick = fault_tick(msg);
+    assert!((297..=302).contains(&tick), "detected at tick {tick}");
+    assert_log_complete(&o, &log, Last::ReadFailed);
+    assert_released_on_the_wire(&emu.record);
+}
+
+#[test]
+fn canopen_drive_leaving_operation_enabled_is_a_device_error() {
+    let _one = one_at_a_time();
+    // From batch 700 on (after the SDO configuration and ≈ 300 cycles), node 2's TPDO1
+    // says "Switch on disabled" (statusword 0x0040), with no EMCY: a drive whose STO
+    // input opened, say.
+    let (o, log, emu) = slcan_row(
+        "leave-oe",
+        Faults::default(),
+        Box::new(|n, b| {
+            if n >= 700 {
+                edit_lines(b, |l| {
+                    Some(match l.strip_prefix("t1826") {
+                        Some(rest) if rest.len() >= 4 => format!("t18264000{}", &rest[4..]),
+                        _ => l.to_string(),
+                    })
+                });
+            }
+            Act::Pass
+        }),
+        &[TOLERANT],
+    );
+    o.expect(3, "device_error");
+    let msg = o.error_line();
+    assert!(
+        msg.contains("node 2") && msg.contains("expected Operation enabled"),
+        "{msg}"
+    );
+    assert!(!msg.contains("EMCY"), "{msg}");
+    assert_log_complete(&o, &log, Last::ReadFailed);
+    assert_released_on_the_wire(&emu.record);
+}
+
+#[test]
+fn canopen_heartbeat_loss_is_a_device_error() {
+    let _one = one_at_a_time();
+    // Node 1's heartbeats (0x701, producer time 50 ms) are lost from 0.4 s into the run;
+    // its PDOs still come. The consumer timeout is 200 ms (the default).
+    let t0 = Instant::now();
+    let (o, log, emu) = slcan_row(
+        "heartbeat",
+        Faults::default(),
+        Box::new(move |_, b| {
+            if t0.elapsed() > Duration::from_millis(400) {
+                edit_lines(b, |l| (!l.starts_with("t701")).then(|| l.to_string()));
+            }
+            Act::Pass
+        }),
+        &[TOLERANT, "canopen.heartbeat_timeout_ms=200"],
+    );
+    o.expect(3, "device_error");
+    let msg = o.error_line();
+    assert!(
+        msg.contains("node 1") && msg.contains("no heartbeat") && msg.contains("timeout 200 ms"),
+        "{msg}"
+    );
+    assert_log_complete(&o, &log, Last::ReadFailed);
+    assert_released_on_the_wire(&emu.record);
+}
+
+#[test]
+fn canopen_silent_node_is_a_device_error() {
+    let _one = one_at_a_time();
+    let (o, log, emu) = slcan_row(
+        "silent",
+        Faults {
+            stop_after: Some(300),
+            ..Faults::default()
+        },
+        pass(),
+        &[TOLERANT],
+    );
+    o.expect(3, "device_error");
+    let msg = o.error_line();
+    assert!(
+        msg.contains("TPDO1 of node 1") && msg.contains("of SYNC"),
+        "{msg}"
+    );
+    let tick = fault_tick(msg);
+    assert!((297..=302).contains(&tick), "detected at tick {tick}");
+    assert_log_complete(&o, &log, Last::ReadFailed);
+    // the RPDOs (with zero torque) are on the wire even though nobody answers
+    assert_released_on_the_wire(&emu.record);
+}
+
+#[test]
+fn socketcan_rows_need_vcan() {
+    let vcan = Path::new("/sys/class/net/vcan0");
+    if !vcan.exists() {
+        println!(
+            "skipped: no vcan0 here (ip link add dev vcan0 type vcan && ip link set up vcan0); \
+             the CANopen rows run over SLCAN with the same CanopenDevice"
+        );
+        return;
+    }
+    // With vcan0 and no drive on it, the run fails at configure with a clear SDO timeout.
+    let _one = one_at_a_time();
+    let log = tmp("vcan.csv");
+    let o = Bounded::spawn(run_cmd("can:vcan0", &log, 1.0), "vcan").wait(Duration::from_secs(20));
+    assert_eq!(o.code, Some(3), "{}", o.stderr);
+    let msg = o.error_line();
+    assert!(msg.contains("can:vcan0") && msg.contains("SDO"), "{msg}");
+}
+
+// ---------------------------------------------------------------------------------------
+// NaN: in-process, through the CLI's own `run::drive` (a NaN cannot cross the wire).
+
+#[derive(clap::Parser)]
+struct RunCli {
+    #[command(flatten)]
+    args: hapbrake_cli::run::RunArgs,
+}
+
+/// The simulated device, with a non-finite value injected into the sensors at read `at`.
+struct NanDevice {
+    inner: hapbrake_sim::SimDevice,
+    reads: u64,
+    at: u64,
+    which: u8,
+    writes: Arc<Mutex<Vec<hapbrake_core::BrakeCommand>>>,
+}
+
+impl hapbrake_core::Device for NanDevice {
+    type Error = hapbrake_sim::SimError;
+    fn configure(&mut self) -> Result<hapbrake_core::DeviceInfo, Self::Error> {
+        self.inner.configure()
+    }
+    fn activate(&mut self) -> Result<(), Self::Error> {
+        self.inner.activate()
+    }
+    fn read(&mut self) -> Result<hapbrake_core::Sensors, Self::Error> {
+        let mut s = self.inner.read()?;
+        self.reads += 1;
+        if self.reads == self.at {
+            match self.which {
+                0 => s.q.y = f32::NAN,
+                1 => s.qdot.x = f32::INFINITY,
+                _ => s.hand_torque = Some(hapbrake_core::Vec2::new(f32::NAN, 0.0)),
+            }
+        }
+        Ok(s)
+    }
+    fn write(&mut self, c: &hapbrake_core::BrakeCommand) -> Result<(), Self::Error> {
+        self.writes.lock().unwrap().push(*c);
+        self.inner.write(c)
+    }
+    fn deactivate(&mut self) -> Result<(), Self::Error> {
+        self.inner.deactivate()
+    }
+}
+
+#[test]
+fn nan_sensor_is_a_safety_fault() {
+    use clap::Parser;
+    use hapbrake_cli::config::Config;
+    let _one = one_at_a_time();
+    for which in 0..3u8 {
+        let log = tmp(&format!("nan{which}.csv"));
+        let argv = [
+            "run",
+            "--no-rt",
+            "--duration",
+            "1",
+            "--set",
+            TOLERANT,
+            "--log",
+            log.to_str().unwrap(),
+        ];
+        let args = RunCli::try_parse_from(argv).unwrap().args;
+        let cfg = Config::load(None, &args.sets).unwrap();
+        let ctrl = cfg.build_controller(None).unwrap();
+        let sim = hapbrake_sim::Simulator::new(
+            cfg.device_model(),
+            cfg.sim.clone(),
+            &cfg.environment(),
+            cfg.period_s(),
+        )
+        .unwrap();
+        let writes = Arc::new(Mutex::new(Vec::new()));
+        let dev = NanDevice {
+            inner: hapbrake_sim::SimDevice::new(sim),
+            reads: 0,
+            at: 700,
+            which,
+            writes: writes.clone(),
+        };
+        let stop = AtomicBool::new(false);
+        let r = hapbrake_cli::run::drive(dev, &cfg, ctrl, &args, Some(1.0), &stop);
+        let r = r.expect("the session ran");
+        let m = r.message.clone().unwrap_or_default();
+        assert_eq!(r.code, hapbrake_cli::ExitCode::Fault, "{m}");
+        assert_eq!(r.summary["exit_reason"], "sensor_not_finite");
+        assert_eq!(r.summary["ticks"], 700);
+        assert!(
+            m.contains("NaN or infinite")
+                && m.contains("at tick 700")
+                && m.contains("brakes released"),
+            "{m}"
+        );
+        assert!(!m.contains('\n'));
+        // every tick up to and including the faulting one is in the log
+        let rows = read_log(&log);
+        assert_eq!(rows.len(), 700, "rows in the log");
+        assert!((rows.last().unwrap().t - 0.699).abs() < 0.05);
+        assert_eq!(rows.last().unwrap().tau, [0.0, 0.0]);
+        // the faulting tick's command (write 700) is already the release, as is the last
+        let w = writes.lock().unwrap();
+        assert!(w
+            .iter()
+            .take(699)
+            .any(|c| c.enable && c.torque != hapbrake_core::Vec2::ZERO));
+        let first_release_after = w.iter().skip(699).all(|c| c.is_release());
+        assert!(first_release_after, "a braking command after the NaN");
+        assert!(!w.last().unwrap().enable);
+    }
+}

@@ -1,0 +1,73 @@
+#!/usr/bin/env bash
+# Run every cargo-fuzz target for a bounded time: `bash fuzz/run.sh [SECONDS]` (default
+# 60 s per target). Needs the nightly toolchain and cargo-fuzz; installs cargo-fuzz with
+# `cargo install cargo-fuzz --locked` when it is missing, and exits 0 with
+# "skipped: …" when the fuzzer cannot be set up here (CI then relies on the proptest
+# equivalents, which always run: crates/hw/src/*/tests.rs, crates/cli/tests/parsers_never_panic.rs).
+#
+# A crash exits non-zero and leaves the input in fuzz/artifacts/<target>/; turn it into a
+# regression test named after what it guards (e.g. regression_config_load_<what>).
+#
+# Environment: FUZZ_TARGETS="a b" restricts the targets; FUZZ_JOBS (default 1) runs that
+# many fuzzing jobs per target.
+set -uo pipefail
+
+secs="${1:-60}"
+if ! [[ "$secs" =~ ^[0-9]+$ ]] || [ "$secs" -lt 1 ]; then
+    echo "usage: fuzz/run.sh [SECONDS ≥ 1]" >&2
+    exit 2
+fi
+here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+cd "$here" || exit 1
+
+if ! rustup toolchain list 2>/dev/null | grep -q '^nightly'; then
+    echo "fuzz: skipped: no nightly toolchain (rustup toolchain install nightly)"
+    exit 0
+fi
+if ! cargo +nightly fuzz --version >/dev/null 2>&1; then
+    echo "fuzz: cargo-fuzz missing; installing it (cargo install cargo-fuzz --locked)"
+    if ! cargo install cargo-fuzz --locked >/tmp/hapbrake-cargo-fuzz-install.log 2>&1; then
+        echo "fuzz: skipped: cargo-fuzz could not be installed (see /tmp/hapbrake-cargo-fuzz-install.log)"
+        exit 0
+    fi
+fi
+
+targets="${FUZZ_TARGETS:-$(cargo +nightly fuzz list 2>/dev/null)}"
+if [ -z "$targets" ]; then
+    echo "fuzz: skipped: cargo fuzz list found no targets"
+    exit 0
+fi
+jobs="${FUZZ_JOBS:-1}"
+if ! cargo +nightly fuzz build >/tmp/hapbrake-fuzz-build.log 2>&1; then
+    echo "fuzz: FAILED to build the fuzz targets:" >&2
+    tail -30 /tmp/hapbrake-fuzz-build.log >&2
+    exit 1
+fi
+
+status=0
+summary=""
+for t in $targets; do
+    mkdir -p "corpus/$t"
+    log="/tmp/hapbrake-fuzz-$t.log"
+    echo "fuzz: $t for ${secs} s"
+    cargo +nightly fuzz run "$t" "corpus/$t" -- \
+        -max_total_time="$secs" -jobs="$jobs" -workers="$jobs" -print_final_stats=1 \
+        >"$log" 2>&1
+    rc=$?
+    execs="$(grep -E '^stat::number_of_executed_units' "$log" | awk '{s+=$2} END {print s+0}')"
+    if [ "$jobs" -gt 1 ]; then
+        # with -jobs the per-job logs are fuzz-N.log in the current directory
+        cat fuzz-*.log >>"$log" 2>/dev/null
+        rm -f fuzz-*.log
+    fi
+    if [ $rc -ne 0 ]; then
+        status=1
+        summary+="  $t: CRASH (exit $rc), ${execs} execs; input in fuzz/artifacts/$t/, log $log"$'\n'
+        grep -E 'panicked|ERROR|SUMMARY|Test unit written' "$log" | head -10 >&2
+    else
+        summary+="  $t: ok, ${secs} s, ${execs} execs"$'\n'
+    fi
+done
+echo "fuzz summary:"
+printf '%s' "$summary"
+exit $status
