@@ -55,26 +55,26 @@ SIZE=arm-none-eabi-size
 # ---- build ---------------------------------------------------------------------------
 step "build (release, $TARGET)"
 cd "$FW"
-cargo build --locked --release --target "$TARGET" --target-dir "$TD" --bins
+cargo build --release --target "$TARGET" --target-dir "$TD" --bins
 ELF="$TD/$TARGET/release/hapbrake-firmware"
 cp "$TD/$TARGET/release/footprint" "$OUT/footprint-release.elf"
-cargo build --locked --release --target "$TARGET" --target-dir "$TD" --bin footprint --features baseline
+cargo build --release --target "$TARGET" --target-dir "$TD" --bin footprint --features baseline
 cp "$TD/$TARGET/release/footprint" "$OUT/baseline-release.elf"
-cargo build --locked --profile release-size --target "$TARGET" --target-dir "$TD" --bin footprint
+cargo build --profile release-size --target "$TARGET" --target-dir "$TD" --bin footprint
 cp "$TD/$TARGET/release-size/footprint" "$OUT/footprint-size.elf"
-cargo build --locked --profile release-size --target "$TARGET" --target-dir "$TD" --bin footprint --features baseline
+cargo build --profile release-size --target "$TARGET" --target-dir "$TD" --bin footprint --features baseline
 cp "$TD/$TARGET/release-size/footprint" "$OUT/baseline-size.elf"
 step "build (host twin)"
-cargo build --locked --release -p hapbrake-firmware-host --target-dir "$TD"
+cargo build --release -p hapbrake-firmware-host --target-dir "$TD"
 if [[ "${FIRMWARE_LINT:-1}" == 1 ]]; then
     step "fmt + clippy (firmware workspace)"
     rustfmt --check --edition 2021 src/main.rs src/bin/footprint.rs host/src/main.rs build.rs ||
         fail "rustfmt --check (firmware)"
-    cargo clippy --locked --target "$TARGET" --target-dir "$TD" --bins -- -D warnings ||
+    cargo clippy --target "$TARGET" --target-dir "$TD" --bins -- -D warnings ||
         fail "clippy (firmware)"
-    cargo clippy --locked --target "$TARGET" --target-dir "$TD" --bins --features baseline -- -D warnings ||
+    cargo clippy --target "$TARGET" --target-dir "$TD" --bins --features baseline -- -D warnings ||
         fail "clippy (firmware, baseline)"
-    cargo clippy --locked -p hapbrake-firmware-host --target-dir "$TD" -- -D warnings ||
+    cargo clippy -p hapbrake-firmware-host --target-dir "$TD" -- -D warnings ||
         fail "clippy (host twin)"
 fi
 
