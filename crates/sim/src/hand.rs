@@ -228,23 +228,64 @@ impl Hand {
     /// Reference and force at time `t` for a handle at `x` moving at `xd`.
     #[inline]
     pub fn force(&self, t: f64, x: DVec2, xd: DVec2) -> HandState {
-        let (s, ds, d, dd) = self.schedule(t);
-        let f = self.surface.frame(s);
-        let r = f.point + f.normal * d;
-        let rd = f.tangent * ds + f.normal * dd + f.dn_ds * (d * ds);
-        let raw = (r - x) * self.p.stiffness_n_m + (rd - xd) * self.p.damping_n_s_m;
-        let fnorm = raw
-            .dot(f.normal)
-            .clamp(-self.p.max_normal_force_n, self.p.max_normal_force_n);
-        let ftan = raw.dot(f.tangent).clamp(
-            -self.p.max_tangential_force_n,
-            self.p.max_tangential_force_n,
-        );
+        let plan = self.plan(t);
         HandState {
-            reference: r,
-            force: f.normal * fnorm + f.tangent * ftan,
-            s,
+            reference: plan.r0,
+            force: plan.force(0.0, x, xd),
+            s: plan.s,
         }
+    }
+
+    /// The reference and its frame at `t0`, for [`HandPlan::force`] over the next control
+    /// period: the reference moves on at its velocity at `t0` (exact for the plane's
+    /// piecewise-linear schedule except within one period of a phase change; for the
+    /// circle the error is ½ κ v² T² ≈ 10⁻⁹ m), which saves the schedule and the frame in
+    /// every physics step.
+    pub fn plan(&self, t0: f64) -> HandPlan {
+        let (s, ds, d, dd) = self.schedule(t0);
+        let f = self.surface.frame(s);
+        HandPlan {
+            r0: f.point + f.normal * d,
+            rd: f.tangent * ds + f.normal * dd + f.dn_ds * (d * ds),
+            normal: f.normal,
+            tangent: f.tangent,
+            s,
+            k: self.p.stiffness_n_m,
+            b: self.p.damping_n_s_m,
+            max_n: self.p.max_normal_force_n,
+            max_t: self.p.max_tangential_force_n,
+        }
+    }
+}
+
+/// The hand over one control period (see [`Hand::plan`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct HandPlan {
+    /// Reference at the period's start, m.
+    pub r0: DVec2,
+    /// Reference velocity, m/s.
+    pub rd: DVec2,
+    /// Wall normal at the reference.
+    pub normal: DVec2,
+    /// Wall tangent at the reference.
+    pub tangent: DVec2,
+    /// Arc length of the reference, m.
+    pub s: f64,
+    k: f64,
+    b: f64,
+    max_n: f64,
+    max_t: f64,
+}
+
+impl HandPlan {
+    /// Force of the hand on a handle at `x` moving at `xd`, `dt` seconds into the period, N.
+    #[inline]
+    pub fn force(&self, dt: f64, x: DVec2, xd: DVec2) -> DVec2 {
+        let r = self.r0 + self.rd * dt;
+        let raw = (r - x) * self.k + (self.rd - xd) * self.b;
+        let fnorm = raw.dot(self.normal).clamp(-self.max_n, self.max_n);
+        let ftan = raw.dot(self.tangent).clamp(-self.max_t, self.max_t);
+        self.normal * fnorm + self.tangent * ftan
     }
 }
 

@@ -43,7 +43,6 @@ pub mod sim;
 
 pub use params::{ArmParams, BrakeParams, HandParams, SensorParams, SimParams};
 pub use scenario::{
-    Metrics, Record, RunOutput, Scenario, ScenarioName, PRESET_DELTA_E_ND,
-    PRESET_VELOCITY_DEADBAND,
+    Metrics, Record, RunOutput, Scenario, ScenarioName, PRESET_DELTA_E_ND, PRESET_VELOCITY_DEADBAND,
 };
 pub use sim::{DeviceModel, SimDevice, SimError, Simulator, Truth};

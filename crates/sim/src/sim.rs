@@ -37,7 +37,7 @@ use hapbrake_core::{
 
 use crate::arm::{Arm, Trig};
 use crate::brake::{solve_with_inverse, Brake, Slip};
-use crate::hand::{Hand, Surface};
+use crate::hand::{Hand, HandPlan, Surface};
 use crate::params::SimParams;
 
 /// The device description the simulator shares with real devices (the configuration's
@@ -362,8 +362,9 @@ impl Simulator {
         self.brakes[1].command(f64::from(mag.y));
         let mut impulse = DVec2::ZERO;
         let mut slips = DVec2::ZERO;
-        for _ in 0..self.substeps {
-            let (p, s) = self.physics_step();
+        let plan = self.hand.as_ref().map(|h| h.plan(self.t));
+        for i in 0..self.substeps {
+            let (p, s) = self.physics_step(plan.as_ref(), f64::from(i) * self.dt);
             impulse += p;
             slips += s;
         }
@@ -379,11 +380,11 @@ impl Simulator {
         Ok(self.sensors)
     }
 
-    fn physics_step(&mut self) -> (DVec2, DVec2) {
+    fn physics_step(&mut self, hand: Option<&HandPlan>, since: f64) -> (DVec2, DVec2) {
         let dt = self.dt;
         let e = self.arm.eval_trig(&self.trig, self.qd);
-        let fh = match &self.hand {
-            Some(h) => h.force(self.t, e.x, e.xd).force,
+        let fh = match hand {
+            Some(h) => h.force(since, e.x, e.xd),
             None => DVec2::ZERO,
         };
         let tau_h = e.jac.transpose() * fh;
@@ -695,5 +696,25 @@ mod timing {
             best * 1e3,
             best_run * 1e3
         );
+    }
+    #[test]
+    #[ignore]
+    fn timing_parts() {
+        let env = AnyEnvironment::Plane(PlaneWall::paper());
+        for (label, free) in [("with hand", false), ("no hand", true)] {
+            let mut best = f64::INFINITY;
+            for _ in 0..20 {
+                let e = if free { AnyEnvironment::Free } else { env };
+                let mut s =
+                    Simulator::new(DeviceModel::paper(), SimParams::default(), &e, 0.001).unwrap();
+                let cmd = BrakeCommand::new(Vec2::new(0.0, 0.565));
+                let t = std::time::Instant::now();
+                for _ in 0..10_000 {
+                    std::hint::black_box(s.step(&cmd).unwrap());
+                }
+                best = best.min(t.elapsed().as_secs_f64());
+            }
+            eprintln!("{label}: {:.3} ms", best * 1e3);
+        }
     }
 }
