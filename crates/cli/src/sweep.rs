@@ -99,11 +99,11 @@ pub fn parse_range(arg: &str, log_scale: bool) -> Result<Option<Range>, CliError
             "--log-scale needs both ends non-zero and of the same sign",
         ));
     }
+    // integer ends and an integer step give integer values (for integer keys such as
+    // `sim.sensor.seed`); anything else is a float
     let integer = !log_scale
-        && [a, b].iter().all(|s| {
-            let s = s.trim();
-            !s.contains(['.', 'e', 'E'])
-        });
+        && [a, b].iter().all(|s| !s.trim().contains(['.', 'e', 'E']))
+        && (steps == 1 || ((to - from) / (steps - 1) as f64).fract() == 0.0);
     let values = (0..steps)
         .map(|i| {
             let u = if steps == 1 {
