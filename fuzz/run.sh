@@ -50,16 +50,20 @@ for t in $targets; do
     mkdir -p "corpus/$t"
     log="/tmp/hapbrake-fuzz-$t.log"
     echo "fuzz: $t for ${secs} s"
+    par=()
+    if [ "$jobs" -gt 1 ]; then
+        par=(-jobs="$jobs" -workers="$jobs")
+    fi
     cargo +nightly fuzz run "$t" "corpus/$t" -- \
-        -max_total_time="$secs" -jobs="$jobs" -workers="$jobs" -print_final_stats=1 \
+        -max_total_time="$secs" -print_final_stats=1 "${par[@]}" \
         >"$log" 2>&1
     rc=$?
-    execs="$(grep -E '^stat::number_of_executed_units' "$log" | awk '{s+=$2} END {print s+0}')"
     if [ "$jobs" -gt 1 ]; then
         # with -jobs the per-job logs are fuzz-N.log in the current directory
         cat fuzz-*.log >>"$log" 2>/dev/null
         rm -f fuzz-*.log
     fi
+    execs="$(grep -E '^stat::number_of_executed_units' "$log" | awk '{s+=$2} END {print s+0}')"
     if [ $rc -ne 0 ]; then
         status=1
         summary+="  $t: CRASH (exit $rc), ${execs} execs; input in fuzz/artifacts/$t/, log $log"$'\n'

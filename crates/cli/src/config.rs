@@ -399,8 +399,10 @@ impl Config {
         } else {
             format!("{origin} (with --set overrides)")
         };
-        let mut cfg: Config = toml::from_str(&rendered)
-            .map_err(|e| parse_error(&shown, &rendered, e.span(), e.message()))?;
+        let mut cfg: Config = toml::from_str(&rendered).map_err(|e| {
+            crate::hints::unknown_key_in_set(sets, origin, e.message())
+                .unwrap_or_else(|| parse_error(&shown, &rendered, e.span(), e.message()))
+        })?;
         cfg.origin = shown;
         cfg.validate()?;
         Ok(cfg)
@@ -1002,8 +1004,9 @@ fn parse_error(
         .map(str::trim)
         .find(|l| l.starts_with('[') && !l.starts_with("[["))
         .and_then(|l| l.split(']').next())
-        .map(|l| l.trim_start_matches('[').trim().to_string());
-    let message = message.trim().to_string();
+        .map(|l| l.trim_start_matches('[').trim().to_string())
+        .filter(|t| !t.is_empty());
+    let message = crate::hints::did_you_mean(message.trim());
     let message = match table {
         Some(t) if !message.contains(&format!("[{t}]")) => format!("in [{t}]: {message}"),
         _ => message,

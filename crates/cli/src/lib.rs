@@ -13,6 +13,7 @@ use std::fmt;
 pub mod analyze;
 pub mod config;
 pub mod emulate;
+pub mod hints;
 pub mod plot;
 pub mod rt;
 pub mod run;

@@ -189,20 +189,28 @@ pub fn execute(args: &RunArgs) -> Result<RunResult, CliError> {
             )
         }
         Backend::Serial(path) => {
-            let dev = hapbrake_hw::serial::SerialDevice::open(path, cfg.serial_config())
-                .map_err(|e| CliError::new(ExitCode::Device, format!("serial:{path}: {e}")))?;
+            let dev = hapbrake_hw::serial::SerialDevice::open(path, cfg.serial_config()).map_err(
+                |e| {
+                    let hint = crate::hints::device_open("serial", path, &e);
+                    CliError::new(ExitCode::Device, format!("serial:{path}: {e}{hint}"))
+                },
+            )?;
             drive(dev, &cfg, ctrl, &args, args.duration, &stop)
         }
         Backend::Can(iface) => {
-            let bus = hapbrake_hw::can::socketcan::SocketCanBus::open(iface)
-                .map_err(|e| CliError::new(ExitCode::Device, format!("can:{iface}: {e}")))?;
+            let bus = hapbrake_hw::can::socketcan::SocketCanBus::open(iface).map_err(|e| {
+                let hint = crate::hints::device_open("can", iface, &e);
+                CliError::new(ExitCode::Device, format!("can:{iface}: {e}{hint}"))
+            })?;
             let dev = hapbrake_hw::can::canopen::CanopenDevice::new(bus, cfg.canopen_config());
             drive(dev, &cfg, ctrl, &args, args.duration, &stop)
         }
         Backend::Slcan(path) => {
             let c = cfg.canopen_config();
-            let bus = hapbrake_hw::can::slcan::SlcanBus::open(path, c.bitrate)
-                .map_err(|e| CliError::new(ExitCode::Device, format!("slcan:{path}: {e}")))?;
+            let bus = hapbrake_hw::can::slcan::SlcanBus::open(path, c.bitrate).map_err(|e| {
+                let hint = crate::hints::device_open("slcan", path, &e);
+                CliError::new(ExitCode::Device, format!("slcan:{path}: {e}{hint}"))
+            })?;
             let dev = hapbrake_hw::can::canopen::CanopenDevice::new(bus, c);
             drive(dev, &cfg, ctrl, &args, args.duration, &stop)
         }

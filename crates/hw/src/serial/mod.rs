@@ -563,7 +563,7 @@ impl Device for SerialDevice {
         })?;
         if version_major(ack.protocol_version) != version_major(PROTOCOL_VERSION) {
             return Err(SerialError::Incompatible(format!(
-                "board speaks protocol {}.{}, this host speaks {}.{} (majors must match)",
+                "board speaks protocol {}.{}, this host speaks {}.{} (majors must match): update the board's firmware or hapbrake (docs/protocol.md)",
                 ack.protocol_version >> 8,
                 ack.protocol_version & 0xFF,
                 PROTOCOL_VERSION >> 8,

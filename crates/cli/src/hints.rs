@@ -1,0 +1,219 @@
+//! What to do about an error: the second half of every one-line message a user meets.
+//!
+//! The drivers say *what* went wrong (`cannot open serial port /dev/ttyUSB0: Permission
+//! denied`); the functions here add *what to do* (`add your user to the dialout group …`),
+//! from the error's OS error code or kind, found anywhere in its `source()` chain. They are
+//! pure functions of the error and never panic.
+//!
+//! - [`device_open`]: a backend that cannot be opened (wrong path, no permission, port in
+//!   use, not a serial port, no such network interface, no SocketCAN in this kernel);
+//! - [`did_you_mean`]: an `unknown field `x`, expected one of …` message gets the closest
+//!   expected key;
+//! - [`unknown_key_in_set`]: an unknown key that a `--set` introduced is reported against
+//!   that `--set` (not against a line of the rendered document).
+
+use std::error::Error;
+
+use crate::config::ConfigError;
+
+/// The OS error code and the kind of the first I/O error in `e`'s chain (serialport's
+/// errors count: their kind says `NotFound`, `PermissionDenied`, …).
+fn io_cause(e: &(dyn Error + 'static)) -> (Option<i32>, Option<std::io::ErrorKind>, String) {
+    let mut cur: Option<&(dyn Error + 'static)> = Some(e);
+    let mut text = String::new();
+    while let Some(err) = cur {
+        text.push_str(&err.to_string());
+        text.push('\n');
+        if let Some(io) = err.downcast_ref::<std::io::Error>() {
+            return (io.raw_os_error(), Some(io.kind()), text);
+        }
+        if let Some(sp) = err.downcast_ref::<hapbrake_hw::serialport::Error>() {
+            let kind = match sp.kind() {
+                hapbrake_hw::serialport::ErrorKind::Io(k) => Some(k),
+                _ => None,
+            };
+            return (None, kind, text);
+        }
+        cur = err.source();
+    }
+    (None, None, text)
+}
+
+/// `; <what to do>` for a backend (`serial:PATH`, `slcan:PATH`, `can:IFACE`) that could
+/// not be opened, or an empty string when there is nothing useful to add.
+pub fn device_open(backend_kind: &str, target: &str, e: &(dyn Error + 'static)) -> String {
+    use std::io::ErrorKind as K;
+    let (errno, kind, text) = io_cause(e);
+    let hint = if backend_kind == "can" {
+        match errno {
+            Some(19) => format!(
+                "no network interface {target}: list them with `ip link`; for a virtual bus: `ip link add dev {target} type vcan && ip link set up {target}`"
+            ),
+            Some(97) => "this kernel has no SocketCAN (`modprobe can_raw`), or use an SLCAN adapter with --backend slcan:PATH".to_string(),
+            Some(100) => format!(
+                "interface {target} is down: `ip link set {target} up type can bitrate 1000000`"
+            ),
+            Some(1) | Some(13) => "no permission to open a CAN socket".to_string(),
+            _ => String::new(),
+        }
+    } else if text.contains("exclusive lock")
+        || text.contains("shared lock")
+        || errno == Some(16)
+        || text.contains("Device or resource busy")
+    {
+        format!("the port is in use by another program: close it (`fuser {target}` shows which)")
+    } else if kind == Some(K::NotFound) || errno == Some(2) {
+        "check the path and that the device is plugged in (`ls /dev/serial/by-id/`)".to_string()
+    } else if kind == Some(K::PermissionDenied) || errno == Some(13) {
+        "add your user to the `dialout` group (`sudo usermod -aG dialout $USER`, then log in again) or give the device a udev rule".to_string()
+    } else if errno == Some(25)
+        || text.contains("Not a typewriter")
+        || text.contains("Inappropriate ioctl")
+    {
+        format!("{target} is not a serial port: check the path (`ls /dev/serial/by-id/`)")
+    } else {
+        String::new()
+    };
+    if hint.is_empty() {
+        hint
+    } else {
+        format!("; {hint}")
+    }
+}
+
+/// Levenshtein distance (small inputs: keys).
+fn distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut prev: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut cur = Vec::with_capacity(b.len() + 1);
+        cur.push(i + 1);
+        for (j, cb) in b.iter().enumerate() {
+            let sub = prev.get(j).copied().unwrap_or(0) + usize::from(ca != *cb);
+            let del = prev.get(j + 1).copied().unwrap_or(0) + 1;
+            let ins = cur.get(j).copied().unwrap_or(0) + 1;
+            cur.push(sub.min(del).min(ins));
+        }
+        prev = cur;
+    }
+    prev.last().copied().unwrap_or(0)
+}
+
+/// The unknown key and the expected keys of a serde `unknown field` message.
+fn unknown_field(message: &str) -> Option<(String, Vec<String>)> {
+    let rest = message.split("unknown field `").nth(1)?;
+    let (key, rest) = rest.split_once('`')?;
+    let expected = rest
+        .split("expected ")
+        .nth(1)
+        .map(|l| {
+            l.split('`')
+                .enumerate()
+                .filter(|(i, _)| i % 2 == 1)
+                .map(|(_, s)| s.to_string())
+                .collect()
+        })
+        .unwrap_or_default();
+    Some((key.to_string(), expected))
+}
+
+/// The expected key closest to `key`, if it is close (a typo, not another word).
+fn closest<'a>(key: &str, expected: &'a [String]) -> Option<&'a str> {
+    let limit = (key.chars().count() / 3).max(1);
+    expected
+        .iter()
+        .map(|e| (distance(key, e), e))
+        .filter(|(d, _)| *d <= limit)
+        .min_by_key(|(d, _)| *d)
+        .map(|(_, e)| e.as_str())
+}
+
+/// `message` with `; did you mean `KEY`?` appended when it reports an unknown field that
+/// is a typo of an expected one.
+pub fn did_you_mean(message: &str) -> String {
+    match unknown_field(message) {
+        Some((key, expected)) => match closest(&key, &expected) {
+            Some(k) => format!("{message}; did you mean `{k}`?"),
+            None => message.to_string(),
+        },
+        None => message.to_string(),
+    }
+}
+
+/// When a deserialisation `message` reports an unknown key that one of the `--set`
+/// overrides `sets` introduced, the error for that `--set`: it names the argument, the
+/// table of the configuration `origin`, the keys it accepts and the one probably meant.
+pub fn unknown_key_in_set(sets: &[String], origin: &str, message: &str) -> Option<ConfigError> {
+    let (key, expected) = unknown_field(message)?;
+    for arg in sets {
+        let path = arg.split_once('=').map_or(arg.as_str(), |(p, _)| p).trim();
+        let segments: Vec<&str> = path.split('.').map(str::trim).collect();
+        let Some(pos) = segments.iter().position(|s| *s == key) else {
+            continue;
+        };
+        let table = segments.get(..pos).unwrap_or(&[]).join(".");
+        let place = if table.is_empty() {
+            format!("at the top level of {origin}")
+        } else {
+            format!("in [{table}] of {origin}")
+        };
+        let list = expected
+            .iter()
+            .map(|e| format!("`{e}`"))
+            .collect::<Vec<_>>()
+            .join(", ");
+        let mut m = format!("unknown key `{key}` {place}; expected one of {list}");
+        if let Some(k) = closest(&key, &expected) {
+            m.push_str(&format!("; did you mean `{k}`?"));
+        }
+        return Some(ConfigError::Set {
+            arg: arg.clone(),
+            message: m,
+        });
+    }
+    None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn suggestions() {
+        let m = "unknown field `stifness`, expected one of `type`, `stiffness`, `damping`";
+        assert!(did_you_mean(m).ends_with("did you mean `stiffness`?"));
+        let m = "unknown field `zzz`, expected one of `type`, `stiffness`";
+        assert_eq!(did_you_mean(m), m);
+        assert_eq!(did_you_mean("no such thing"), "no such thing");
+        assert_eq!(distance("kitten", "sitting"), 3);
+        assert_eq!(distance("", "ab"), 2);
+    }
+
+    #[test]
+    fn set_typos_name_the_argument() {
+        let sets = vec!["controller.knd=basic".to_string()];
+        let m = "unknown field `knd`, expected one of `kind`, `rate_hz`";
+        let e = unknown_key_in_set(&sets, "f.toml", m).unwrap().to_string();
+        assert!(e.starts_with(
+            "--set controller.knd=basic: unknown key `knd` in [controller] of f.toml"
+        ));
+        assert!(e.ends_with("did you mean `kind`?"), "{e}");
+        assert!(
+            unknown_key_in_set(&sets, "f.toml", "unknown field `other`, expected `a`").is_none()
+        );
+    }
+
+    #[test]
+    fn open_hints() {
+        let e = std::io::Error::from_raw_os_error(2);
+        assert!(device_open("serial", "/dev/x", &e).contains("plugged in"));
+        let e = std::io::Error::from_raw_os_error(13);
+        assert!(device_open("serial", "/dev/x", &e).contains("dialout"));
+        let e = std::io::Error::from_raw_os_error(19);
+        assert!(device_open("can", "vcan9", &e).contains("ip link add dev vcan9"));
+        let e = std::io::Error::from_raw_os_error(97);
+        assert!(device_open("can", "can0", &e).contains("slcan:"));
+        let e = std::io::Error::from_raw_os_error(5);
+        assert_eq!(device_open("serial", "/dev/x", &e), "");
+    }
+}
