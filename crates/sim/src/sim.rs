@@ -350,6 +350,23 @@ impl Simulator {
         self.sensors
     }
 
+    /// Put the arm at brake-shaft angles `q` (rad) moving at `qd` (rad/s), e.g. for tests or
+    /// an emulator that starts elsewhere; the measurement is retaken (velocity history is
+    /// kept, so the next measured velocity includes the jump).
+    pub fn set_state(&mut self, q: DVec2, qd: DVec2) -> Result<(), SimError> {
+        if !(q.is_finite() && qd.is_finite()) {
+            return Err(SimError::InvalidParameter(format!(
+                "state q = {q}, qdot = {qd} is invalid: allowed finite values"
+            )));
+        }
+        self.q = q;
+        self.qd = qd;
+        self.trig = self.arm.trig(q);
+        self.update_truth(DVec2::ZERO, DVec2::ZERO);
+        self.measure();
+        Ok(())
+    }
+
     /// The true state after the last period.
     pub fn truth(&self) -> &Truth {
         &self.truth
@@ -606,15 +623,93 @@ mod tests {
     fn one_brake_locked_the_other_shaft_moves() {
         let mut s = sim();
         let cmd = BrakeCommand::new(Vec2::new(0.0, 0.565));
-        for _ in 0..3000 {
+        // let brake 2 build up its torque (lag) before the hand pushes hard
+        for _ in 0..100 {
             s.step(&cmd).unwrap();
         }
+        let q2 = s.truth().q.y;
+        let q1 = s.truth().q.x;
+        for _ in 0..2900 {
+            s.step(&cmd).unwrap();
+            // the stuck shaft does not creep, not even by rounding, while shaft 1 moves
+            assert_eq!(s.truth().q.y, q2);
+        }
+        assert!((s.truth().q.x - q1).abs() > 0.05, "shaft 1 should move");
         let t = s.truth();
         assert_eq!(t.slip[1], Slip::Stick);
         assert_eq!(t.qd.y, 0.0);
         assert!(t.brake_positive_work_j == 0.0);
         assert!(t.brake_work_j <= 0.0);
         assert_eq!(t.inexact_steps, 0);
+    }
+
+    /// Without forces the symplectic integrator keeps the kinetic energy of a spinning arm
+    /// (Coriolis terms are workless) to a small bounded error.
+    #[test]
+    fn free_arm_conserves_energy() {
+        let mut p = SimParams::default();
+        p.arm.shaft_damping_n_m_s = [0.0, 0.0];
+        p.brake.residual_torque_n_m = 0.0;
+        let mut s = Simulator::new(DeviceModel::paper(), p, &AnyEnvironment::Free, 0.001).unwrap();
+        let q0 = s.truth().q;
+        s.set_state(q0, DVec2::new(3.0, -5.0)).unwrap();
+        let e0 = s.truth().kinetic_energy_j;
+        let mut worst: f64 = 0.0;
+        for _ in 0..2000 {
+            s.step(&BrakeCommand::RELEASE).unwrap();
+            worst = worst.max((s.truth().kinetic_energy_j - e0).abs() / e0);
+        }
+        assert!(worst < 2e-3, "relative energy error {worst}");
+        assert!(s.set_state(DVec2::NAN, DVec2::ZERO).is_err());
+    }
+
+    /// The amplifier's current, the gain error and the first-order lag: 63 % of the step
+    /// after one time constant, 95 % after three.
+    #[test]
+    fn brake_response_is_first_order_with_gain_error() {
+        let mut p = SimParams::default();
+        p.brake.gain_error = 0.8;
+        p.brake.residual_torque_n_m = 0.0;
+        let mut s = Simulator::new(DeviceModel::paper(), p, &AnyEnvironment::Free, 0.001).unwrap();
+        let cmd = BrakeCommand::new(Vec2::new(0.5, -0.3));
+        for _ in 0..5 {
+            s.step(&cmd).unwrap(); // 5 ms = τ
+        }
+        let t = s.truth();
+        assert!((t.brake_current.x - 0.5 / 0.25).abs() < 1e-12);
+        let target = 0.8 * 0.5;
+        let tau = 1.0 - t.brake_capacity.x / target;
+        assert!(
+            (tau - (-1.0f64).exp()).abs() < 1e-9,
+            "{}",
+            t.brake_capacity.x
+        );
+        for _ in 0..10 {
+            s.step(&cmd).unwrap();
+        }
+        let c = s.truth().brake_capacity;
+        assert!((c.x - target * (1.0 - (-3.0f64).exp())).abs() < 1e-9);
+        assert!((c.y - 0.8 * 0.3 * (1.0 - (-3.0f64).exp())).abs() < 1e-7);
+        // commands above the limit saturate in the amplifier
+        s.step(&BrakeCommand::new(Vec2::new(5.0, 0.0))).unwrap();
+        assert!((s.truth().brake_current.x - 0.565 / 0.25).abs() < 1e-12);
+    }
+
+    #[test]
+    fn encoder_quantises_and_differences() {
+        let mut s = sim();
+        let cpr = 16384.0;
+        let step = core::f64::consts::TAU / cpr;
+        let q = DVec2::new(10.0 * step + 0.3 * step, -3.0 * step + 0.9 * step);
+        s.set_state(q, DVec2::ZERO).unwrap();
+        let m = s.sensors();
+        assert!((f64::from(m.q.x) - 10.0 * step).abs() < 1e-6);
+        assert!((f64::from(m.q.y) + 3.0 * step).abs() < 1e-6);
+        // one count more on shaft 1 → one count per tick of velocity
+        s.set_state(q + DVec2::new(step, 0.0), DVec2::ZERO).unwrap();
+        let m = s.sensors();
+        assert!((f64::from(m.qdot.x) - step / 0.001).abs() < 1e-3);
+        assert_eq!(m.qdot.y, 0.0);
     }
 
     #[test]
