@@ -15,6 +15,21 @@ fuzz_target!(|data: &[u8]| {
         let n = encode_frame(&m, &mut buf).expect("a decoded message re-encodes");
         assert_eq!(decode_frame(&buf[..n]), Ok(m));
     }
+    // The same bytes as a raw frame body with a correct CRC appended, so that the
+    // fuzzer reaches the type, length and field checks behind the CRC.
+    if data.len() <= 64 {
+        let mut raw = [0u8; 66];
+        raw[..data.len()].copy_from_slice(data);
+        let crc = hapbrake_hw::protocol::crc::crc16(data).to_le_bytes();
+        raw[data.len()] = crc[0];
+        raw[data.len() + 1] = crc[1];
+        let raw = &raw[..data.len() + 2];
+        if let Ok(m) = Message::parse(&FrameView::new_unchecked(raw)) {
+            let mut again = [0u8; 64];
+            let n = m.emit(&mut again).expect("a parsed message re-emits");
+            assert_eq!(&again[..n], raw, "parse → emit is the identity");
+        }
+    }
     let v = FrameView::new_unchecked(data);
     let _ = (v.type_byte(), v.seq(), v.payload(), v.crc(), v.check());
     let mut board = BoardSession::new(HelloAck {
