@@ -644,6 +644,70 @@ mod tests {
         assert_eq!(out, ["BELL", "O", "", "OVF", "C"]);
     }
 
+    #[cfg(feature = "std")]
+    mod bus_over_pty {
+        use super::super::*;
+        use crate::can::CanBus;
+        use hapbrake_core::{DeviceError, ErrorKind};
+        use serialport::{SerialPort, TTYPort};
+        use std::io::{Read, Write};
+        use std::time::Duration;
+
+        /// A scripted adapter: answers each command line with the next reply. It returns
+        /// its port with what it received, so that the pty stays open (a closed master
+        /// end is a hang-up for the reader) until the test joins it.
+        fn adapter(
+            mut port: TTYPort,
+            replies: Vec<&'static [u8]>,
+        ) -> std::thread::JoinHandle<(Vec<u8>, TTYPort)> {
+            std::thread::spawn(move || {
+                port.set_timeout(Duration::from_millis(300)).unwrap();
+                let mut got = Vec::new();
+                let mut buf = [0u8; 64];
+                for r in replies {
+                    // wait for one CR-terminated line
+                    loop {
+                        let n = port.read(&mut buf).unwrap_or(0);
+                        got.extend_from_slice(&buf[..n]);
+                        if n == 0 || buf[..n].contains(&CR) {
+                            break;
+                        }
+                    }
+                    port.write_all(r).unwrap();
+                }
+                (got, port)
+            })
+        }
+
+        #[test]
+        fn opens_the_channel_and_receives_frames_skipping_acks() {
+            let (master, slave) = TTYPort::pair().unwrap();
+            let h = adapter(master, vec![b"\x07", b"\r", b"\rz\rt1234AABBCCDD\r"]);
+            let mut bus = SlcanBus::from_port(Box::new(slave), 1_000_000).unwrap();
+            let f = bus.recv(Duration::from_millis(500)).unwrap().unwrap();
+            assert_eq!(f, CanFrame::new(0x123, &[0xAA, 0xBB, 0xCC, 0xDD]).unwrap());
+            let (sent, _port) = h.join().unwrap();
+            assert_eq!(sent, b"C\rS8\rO\r");
+        }
+
+        #[test]
+        fn a_rejected_open_is_a_clear_error() {
+            let (master, slave) = TTYPort::pair().unwrap();
+            let h = adapter(master, vec![b"\r", b"\r", b"\x07"]);
+            let e = SlcanBus::from_port(Box::new(slave), 1_000_000).unwrap_err();
+            assert_eq!(e.kind(), ErrorKind::Protocol);
+            assert!(e.to_string().contains("`O`"), "{e}");
+            h.join().unwrap();
+        }
+
+        #[test]
+        fn unsupported_bitrate_is_incompatible() {
+            let (_master, slave) = TTYPort::pair().unwrap();
+            let e = SlcanBus::from_port(Box::new(slave), 300_000).unwrap_err();
+            assert_eq!(e.kind(), ErrorKind::Incompatible);
+        }
+    }
+
     fn arb_frame() -> impl Strategy<Value = CanFrame> {
         (
             any::<bool>(),
