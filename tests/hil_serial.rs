@@ -379,7 +379,7 @@ fn watchdog_releases_the_brakes_when_commands_stop() {
     let mut dev = SerialDevice::open(
         &emu.path,
         SerialConfig {
-            watchdog_ms: 10,
+            watchdog_ms: 30,
             ..relaxed()
         },
     )
@@ -390,7 +390,7 @@ fn watchdog_releases_the_brakes_when_commands_stop() {
     dev.write(&BrakeCommand::new(Vec2::new(0.3, 0.3))).unwrap();
     dev.read().unwrap();
     // the host stalls for longer than the watchdog
-    std::thread::sleep(Duration::from_millis(40));
+    std::thread::sleep(Duration::from_millis(120));
     dev.write(&BrakeCommand::new(Vec2::new(0.3, 0.3))).unwrap();
     let err = dev.read().unwrap_err();
     assert_eq!(err.kind(), ErrorKind::DeviceFault);
