@@ -59,6 +59,12 @@ pub struct Arm {
     pub rotor: DVec2,
     /// Viscous friction per brake shaft, N·m·s/rad.
     pub damping: DVec2,
+    /// The configuration-independent part of M: `Aᵀ diag(m11, m22) A + diag(Jr)`.
+    m0: DMat2,
+    /// The part of M proportional to `cos(a1 − a2)`: `h Aᵀ [[0, 1], [1, 0]] A`.
+    m1: DMat2,
+    /// `h Aᵀ`, for the Coriolis torques.
+    h_at: DMat2,
 }
 
 /// Sines and cosines of the absolute link angles, carried along the integration.
@@ -139,15 +145,24 @@ impl Arm {
         };
         let (m1, m2, mh) = (p.link1_mass_kg, p.link2_mass_kg, p.handle_mass_kg);
         let (lc1, lc2) = (p.link1_com_m, p.link2_com_m);
+        let m11 = p.link1_inertia_kg_m2 + m1 * lc1 * lc1 + (m2 + mh) * l1 * l1;
+        let m22 = p.link2_inertia_kg_m2 + m2 * lc2 * lc2 + mh * l2 * l2;
+        let h = (m2 * lc2 + mh * l2) * l1;
+        let rotor = DVec2::from_array(p.rotor_inertia_kg_m2);
+        let swap = DMat2::from_cols(DVec2::new(0.0, 1.0), DVec2::new(1.0, 0.0));
         Arm {
             l: DVec2::new(l1, l2),
             a,
             a_inv: a.inverse(),
-            m11: p.link1_inertia_kg_m2 + m1 * lc1 * lc1 + (m2 + mh) * l1 * l1,
-            m22: p.link2_inertia_kg_m2 + m2 * lc2 * lc2 + mh * l2 * l2,
-            h: (m2 * lc2 + mh * l2) * l1,
-            rotor: DVec2::from_array(p.rotor_inertia_kg_m2),
+            m11,
+            m22,
+            h,
+            rotor,
             damping: DVec2::from_array(p.shaft_damping_n_m_s),
+            m0: a.transpose() * DMat2::from_diagonal(DVec2::new(m11, m22)) * a
+                + DMat2::from_diagonal(rotor),
+            m1: a.transpose() * swap * a * h,
+            h_at: a.transpose() * h,
         }
     }
 
@@ -188,16 +203,15 @@ impl Arm {
         let jac = dxda * self.a;
         let c12 = c1 * c2 + s1 * s2; // cos(a1 − a2)
         let s12 = s1 * c2 - c1 * s2; // sin(a1 − a2)
-        let hc = self.h * c12;
-        let ma = DMat2::from_cols(DVec2::new(self.m11, hc), DVec2::new(hc, self.m22));
-        let mass = self.a.transpose() * ma * self.a + DMat2::from_diagonal(self.rotor);
-        let ca = DVec2::new(self.h * s12 * ad.y * ad.y, -self.h * s12 * ad.x * ad.x);
+                                     // M = Aᵀ Mₐ A + diag(Jr) = m0 + cos(a1 − a2) m1; c = h Aᵀ sin(a1 − a2) (ȧ2², −ȧ1²)
+        let mass = self.m0 + self.m1 * c12;
+        let ca = DVec2::new(ad.y * ad.y, -ad.x * ad.x) * s12;
         ArmEval {
             x: DVec2::new(l1 * c1 + l2 * c2, l1 * s1 + l2 * s2),
             xd: jac * qd,
             jac,
             mass,
-            bias: self.a.transpose() * ca,
+            bias: self.h_at * ca,
         }
     }
 
@@ -305,6 +319,19 @@ mod tests {
         let e = arm.trig(q);
         for (a, b) in [(t.s1, e.s1), (t.c1, e.c1), (t.s2, e.s2), (t.c2, e.c2)] {
             assert!((a - b).abs() < 1e-12, "{a} vs {b}");
+        }
+    }
+
+    /// The precomputed split of M equals `Aᵀ Mₐ A + diag(Jr)` evaluated directly.
+    #[test]
+    fn mass_matrix_matches_the_lagrangian() {
+        let (arm, _) = arm();
+        for q in [DVec2::new(10.4, -1.3), DVec2::new(-3.0, 7.0)] {
+            let a = arm.link_angles(q);
+            let hc = arm.h * (a.x - a.y).cos();
+            let ma = DMat2::from_cols(DVec2::new(arm.m11, hc), DVec2::new(hc, arm.m22));
+            let m = arm.a.transpose() * ma * arm.a + DMat2::from_diagonal(arm.rotor);
+            assert!(arm.eval(q, DVec2::ZERO).mass.abs_diff_eq(m, 1e-15));
         }
     }
 

@@ -436,7 +436,7 @@ impl Simulator {
     }
 
     fn update_truth(&mut self, brake_torque: DVec2, slip_fraction: DVec2) {
-        let e = self.arm.eval(self.q, self.qd);
+        let e = self.arm.eval_trig(&self.trig, self.qd);
         let hs = match &self.hand {
             Some(h) => h.force(self.t, e.x, e.xd),
             None => Default::default(),
