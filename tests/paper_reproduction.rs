@@ -6,6 +6,9 @@
 //!   contact/non-contact and E_n < 0 (Fig. 12, 14);
 //! - (b) `indirect_control_is_passive_smoother_and_retards_less` — indirect keeps E_n ≥ 0,
 //!   separates less and needs a smaller tangential hand force than basic (Fig. 12–14);
+//! - (b′) `indirect_beats_basic_for_a_family_of_hands` — the same over three hand
+//!   stiffnesses and both rates, since the loop's details move with small changes;
+//!   `indirect_penetration_is_of_the_papers_order` — a few mm, like the paper's 5·10⁴ N;
 //! - (c) `basic_interface_is_worse_at_20_hz` — the slower VE makes basic more active
 //!   (Fig. 14);
 //! - (d) `sdof_brake_interface_energy_stays_non_negative` — Fig. 5;
@@ -13,7 +16,9 @@
 //!   `brakes_never_do_positive_work_for_random_parameters`;
 //! - `direct_control_is_passive_and_smooth`, `other_walls_follow_the_same_pattern`: the
 //!   controllers on walls the paper did not try;
-//! - `cli_contract_columns_and_keys`: the CSV columns and JSON keys of DESIGN.md.
+//! - `gamma_grows_along_the_paper_wall`: γ ≈ 3° → 37° (Sec. V);
+//! - `cli_contract_columns_and_keys`: the CSV columns and JSON keys of DESIGN.md, and
+//!   `hapbrake plot` reading the CSV back.
 
 use std::collections::HashMap;
 use std::sync::OnceLock;
@@ -296,6 +301,17 @@ fn cli_contract_columns_and_keys() {
     assert_eq!(csv.lines().count(), 1 + 1000);
     let svg = std::fs::read_to_string(&plot).unwrap();
     assert!(svg.contains("basic interface") && svg.contains("indirect interface"));
+    // `hapbrake plot` reads the log back
+    let replot = dir.join("replot.svg");
+    hapbrake_cli::plot::run(hapbrake_cli::plot::PlotArgs {
+        logs: vec![log.clone()],
+        output: replot.clone(),
+        labels: vec!["indirect".into()],
+        title: "replot".into(),
+    })
+    .unwrap();
+    let svg = std::fs::read_to_string(&replot).unwrap();
+    assert!(svg.contains("path of the handle") && svg.contains("replot"));
     let m = run(ScenarioName::WallFollowing, ControllerKind::Basic, 100.0);
     let v = serde_json::to_value(&m).unwrap();
     for key in [
