@@ -405,6 +405,10 @@ impl Scenario {
         let mut sdof = Sdof::new(p.stiffness_n_m as f32, p.period_s as f32);
         let ticks = (self.duration_s / p.period_s).round() as u64;
         let mut m = Metrics::empty(self);
+        // the SDOF interface has no controller choice (the passive constraint, eq. 1) and
+        // samples its spring every T
+        m.controller = "passive-constraint";
+        m.ve_rate_hz = 1.0 / p.period_s;
         let (mut min_box, mut min_ve, mut last_box, mut last_ve) =
             (f64::INFINITY, f64::INFINITY, 0.0, 0.0);
         let mut max_x: f64 = 0.0;
@@ -599,7 +603,7 @@ pub fn write_csv<W: std::io::Write>(mut w: W, records: &[Record]) -> std::io::Re
 pub struct Metrics {
     /// Scenario name.
     pub scenario: &'static str,
-    /// Controller kind.
+    /// Controller kind (`passive-constraint` for `sdof-spring`).
     pub controller: &'static str,
     /// VE update rate, Hz.
     pub ve_rate_hz: f64,
