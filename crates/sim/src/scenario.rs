@@ -384,7 +384,6 @@ impl Scenario {
         }
         let truth = sim.truth();
         Ok(acc.finish(
-            self,
             truth.brake_work_j,
             truth.brake_positive_work_j,
             truth.hand_work_j,
@@ -863,7 +862,6 @@ impl Acc {
 
     fn finish(
         mut self,
-        _s: &Scenario,
         brake_work: f64,
         brake_pos: f64,
         hand_work: f64,

@@ -754,6 +754,8 @@ mod tests {
     }
 }
 
+/// Wall-clock timings without criterion (best of 20, robust to a busy machine):
+/// `cargo test --release -p hapbrake-sim --lib timing -- --ignored --nocapture`.
 #[cfg(test)]
 mod timing {
     use super::*;
