@@ -411,12 +411,13 @@ fn round_trip_latency_at_1khz() {
     } else {
         2
     };
-    // Both sides under SCHED_FIFO where permitted (root, `ulimit -r`), as `hapbrake run`
-    // and `hapbrake emulate --fifo-priority` would be; otherwise the default scheduler.
-    let fifo = std::env::var("HAPBRAKE_FIFO")
+    // HAPBRAKE_FIFO=N: both sides under SCHED_FIFO (emulator N, host N−1) where
+    // permitted. Off by default: the pty's data is delivered by a kernel worker of
+    // normal priority, which real-time threads can starve on a small machine.
+    let fifo: Option<u8> = std::env::var("HAPBRAKE_FIFO")
         .ok()
         .and_then(|v| v.parse().ok())
-        .unwrap_or(80u8);
+        .filter(|&p| (2..=99).contains(&p));
     let emu = start_with_priority(
         EmulatorOptions {
             protocol: Protocol::Serial,
@@ -424,9 +425,12 @@ fn round_trip_latency_at_1khz() {
             ..EmulatorOptions::default()
         },
         Box::new(IntegratorPlant::default()),
-        Some(fifo),
+        fifo,
     );
-    let host_rt = set_fifo_priority(fifo.saturating_sub(1).max(1));
+    let host_rt = match fifo {
+        Some(p) => set_fifo_priority(p - 1),
+        None => Err("off".to_string()),
+    };
     let mut dev = SerialDevice::open(&emu.path, relaxed()).unwrap();
     dev.configure().unwrap();
     dev.activate().unwrap();
