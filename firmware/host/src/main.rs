@@ -10,7 +10,12 @@
 //!   the largest difference reported), anything else (or a missing line, a different
 //!   region, a firmware that did not end with `E ok`) fails with exit 1.
 //!
-//! Usage: `hapbrake-firmware-host [--compare FIRMWARE_OUTPUT]`.
+//! With `--steps N` it runs N ticks of each of the scenario's runs through an
+//! `#[inline(never)]` wrapper of `Controller::step`, `host_tick`, for instruction counts
+//! under valgrind: `valgrind --tool=callgrind --toggle-collect='*host_tick*' ...`
+//! (see docs/performance.md).
+//!
+//! Usage: `hapbrake-firmware-host [--compare FIRMWARE_OUTPUT | --steps N]`.
 
 use std::process::ExitCode;
 
@@ -164,6 +169,29 @@ fn compare(path: &str) -> ExitCode {
     ExitCode::SUCCESS
 }
 
+/// One tick, never inlined, so that a profiler can count it alone.
+#[inline(never)]
+fn host_tick(
+    c: &mut hapbrake_core::Controller<hapbrake_core::CoupledTendon, hapbrake_core::PlaneWall>,
+    s: &hapbrake_core::Sensors,
+) -> hapbrake_core::TickOutput {
+    c.step(s)
+}
+
+fn steps(n: u32) -> ExitCode {
+    let samples: Vec<hapbrake_core::Sensors> = (0..n)
+        .map(|k| scenario::sensors(k % scenario::TICKS))
+        .collect();
+    for run in scenario::RUNS {
+        let mut c = scenario::controller_with(run.config);
+        for s in &samples {
+            std::hint::black_box(host_tick(&mut c, std::hint::black_box(s)));
+        }
+    }
+    println!("{} runs x {n} steps", scenario::RUNS.len());
+    ExitCode::SUCCESS
+}
+
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     match args.as_slice() {
@@ -174,8 +202,15 @@ fn main() -> ExitCode {
             ExitCode::SUCCESS
         }
         [flag, path] if flag == "--compare" => compare(path),
+        [flag, n] if flag == "--steps" => match n.parse() {
+            Ok(n) => steps(n),
+            Err(_) => {
+                eprintln!("--steps takes a number of ticks");
+                ExitCode::from(2)
+            }
+        },
         _ => {
-            eprintln!("usage: hapbrake-firmware-host [--compare FIRMWARE_OUTPUT]");
+            eprintln!("usage: hapbrake-firmware-host [--compare FIRMWARE_OUTPUT | --steps N]");
             ExitCode::from(2)
         }
     }
