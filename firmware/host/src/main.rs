@@ -10,12 +10,13 @@
 //!   the largest difference reported), anything else (or a missing line, a different
 //!   region, a firmware that did not end with `E ok`) fails with exit 1.
 //!
-//! With `--steps N` it runs N ticks of each of the scenario's runs through an
+//! With `--steps N [LABEL]` it runs N ticks of each of the scenario's runs (or only the
+//! run LABEL: basic, indirect, direct, indirect-tuned) through an
 //! `#[inline(never)]` wrapper of `Controller::step`, `host_tick`, for instruction counts
 //! under valgrind: `valgrind --tool=callgrind --toggle-collect='*host_tick*' ...`
 //! (see docs/performance.md).
 //!
-//! Usage: `hapbrake-firmware-host [--compare FIRMWARE_OUTPUT | --steps N]`.
+//! Usage: `hapbrake-firmware-host [--compare FIRMWARE_OUTPUT | --steps N [LABEL]]`.
 
 use std::process::ExitCode;
 
@@ -178,17 +179,22 @@ fn host_tick(
     c.step(s)
 }
 
-fn steps(n: u32) -> ExitCode {
+fn steps(n: u32, only: Option<&str>) -> ExitCode {
     let samples: Vec<hapbrake_core::Sensors> = (0..n)
         .map(|k| scenario::sensors(k % scenario::TICKS))
         .collect();
+    let mut runs = 0;
     for run in scenario::RUNS {
+        if only.is_some_and(|l| l != run.label) {
+            continue;
+        }
+        runs += 1;
         let mut c = scenario::controller_with(run.config);
         for s in &samples {
             std::hint::black_box(host_tick(&mut c, std::hint::black_box(s)));
         }
     }
-    println!("{} runs x {n} steps", scenario::RUNS.len());
+    println!("{runs} runs x {n} steps");
     ExitCode::SUCCESS
 }
 
@@ -202,15 +208,17 @@ fn main() -> ExitCode {
             ExitCode::SUCCESS
         }
         [flag, path] if flag == "--compare" => compare(path),
-        [flag, n] if flag == "--steps" => match n.parse() {
-            Ok(n) => steps(n),
+        [flag, n, rest @ ..] if flag == "--steps" && rest.len() <= 1 => match n.parse() {
+            Ok(n) => steps(n, rest.first().map(String::as_str)),
             Err(_) => {
                 eprintln!("--steps takes a number of ticks");
                 ExitCode::from(2)
             }
         },
         _ => {
-            eprintln!("usage: hapbrake-firmware-host [--compare FIRMWARE_OUTPUT | --steps N]");
+            eprintln!(
+                "usage: hapbrake-firmware-host [--compare FIRMWARE_OUTPUT | --steps N [LABEL]]"
+            );
             ExitCode::from(2)
         }
     }
