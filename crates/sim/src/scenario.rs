@@ -646,8 +646,8 @@ pub struct Metrics {
     pub alpha_mean: Option<f64>,
     /// Fraction of the contact time brake 2 slips.
     pub brake2_slip_fraction: Option<f64>,
-    /// Mean γ in contact over the first 10 % of the stretch of wall covered in contact,
-    /// degrees.
+    /// Mean γ in contact (approximate region) over the first 10 % of the stretch of wall
+    /// covered in contact, degrees.
     pub gamma_start_deg: Option<f64>,
     /// Mean γ in contact over the last 10 % of that stretch, degrees.
     pub gamma_end_deg: Option<f64>,
@@ -815,7 +815,9 @@ impl Acc {
             self.pen.add(r.penetration_m);
             self.vn2.add(r.normal_velocity_m_s * r.normal_velocity_m_s);
             self.slip2.add(r.slip2);
-            if r.gamma_deg.is_finite() {
+            // γ of the approximately displayed force (0 by definition in the full region,
+            // where the handle rests when the hand stops)
+            if r.gamma_deg.is_finite() && r.region == Region::Approximate {
                 if let Some(b) = self.gamma_bin(r.arc_m) {
                     self.g_bins[b].0 += r.gamma_deg;
                     self.g_bins[b].1 += 1;
