@@ -17,6 +17,7 @@ use hapbrake_cli::rt::{
     SafetyLimits, Schedule, SessionReport, TimingStats,
 };
 use hapbrake_cli::ExitCode;
+use hapbrake_core::guard::{GuardAction, GuardConfig};
 use hapbrake_core::{
     AnyEnvironment, AnyKinematics, BrakeCommand, Controller, ControllerConfig, ControllerKind,
     Device, DeviceError, DeviceInfo, ErrorKind, PlaneWall, Sensors, TwoLink, Vec2,
@@ -171,6 +172,7 @@ fn params(max_ticks: u64) -> LoopParams {
         max_ticks: Some(max_ticks),
         schedule: Schedule::Absolute,
         limits: SafetyLimits::default(),
+        guard: Some(GuardConfig::default()),
     }
 }
 
@@ -604,6 +606,38 @@ fn incompatible_device_never_activates() {
     assert!(msg.contains("brakes.torque_limit[1]"), "{msg}");
     assert!(!r.dev.events.contains(&Event::Activate));
     assert_eq!(r.dev.events.last(), Some(&Event::Deactivate));
+}
+
+#[test]
+fn passivity_guard_monitors_and_can_release() {
+    // Monitor (the default): a correct controller never makes a brake do positive work.
+    let r = run(MockDevice::new(|k| Ok(steady(k))), 2000);
+    let g = r.report.outcome.as_ref().unwrap().guard.unwrap();
+    assert_eq!(g.ticks, 2000);
+    assert_eq!(g.positive_work_ticks, 0);
+    // Release: a floor above the start (E_n = 0) trips the guard on the first tick.
+    let r = run_with(
+        MockDevice::new(|k| Ok(steady(k))),
+        MockClock::new(0),
+        LoopParams {
+            guard: Some(GuardConfig {
+                energy_n_floor: 1e-9,
+                action: GuardAction::Release,
+                ..GuardConfig::default()
+            }),
+            ..params(2000)
+        },
+        ControllerKind::Basic,
+        1 << 16,
+        Arc::new(AtomicBool::new(false)),
+    );
+    assert_fault(
+        &r,
+        |x| matches!(x, ExitReason::Fault(Fault::Passivity(_))),
+        ExitCode::Fault,
+        1,
+    );
+    assert!(r.dev.writes().all(|c| c.is_release()));
 }
 
 #[test]

@@ -84,6 +84,7 @@ fn loop_allocations<C: Clock>(clock: &mut C, ticks: u64) -> (ExitReason, u64, u6
         max_ticks: Some(ticks),
         schedule: Schedule::Absolute,
         limits: cfg.safety_limits(),
+        guard: cfg.guard_config(),
     };
     let (outcome, allocs) = count(|| {
         run_loop(

@@ -233,6 +233,18 @@ pub struct ControllerSection {
     pub velocity_deadband: [f64; 2],
 }
 
+/// `loop.passivity_guard`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum GuardMode {
+    /// No guard.
+    Off,
+    /// Count violations and report them in the summary.
+    Monitor,
+    /// A violation releases the brakes and ends the run (exit 4).
+    Release,
+}
+
 /// `[loop]`: the real-time loop and its safety bounds.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -269,6 +281,24 @@ pub struct LoopConfig {
     /// Telemetry ring-buffer capacity, samples.
     #[serde(default = "default_log_buffer")]
     pub log_buffer: usize,
+    /// The passivity guard on every tick (default `monitor`).
+    #[serde(default = "default_guard")]
+    pub passivity_guard: GuardMode,
+    /// Largest brake power tolerated on a slipping shaft before the guard counts a
+    /// violation, W (default 1e-6).
+    #[serde(default = "default_power_tolerance")]
+    pub passivity_power_tolerance_w: f64,
+    /// Lowest normal energy tolerated by the guard, J (default: no bound).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub passivity_energy_n_floor: Option<f64>,
+}
+
+fn default_guard() -> GuardMode {
+    GuardMode::Monitor
+}
+
+fn default_power_tolerance() -> f64 {
+    1e-6
 }
 
 fn default_max_qdot() -> f64 {
@@ -517,6 +547,25 @@ impl Config {
             max_qdot_rad_s: self.rt.max_qdot_rad_s as f32,
             max_consecutive_misses: self.rt.max_consecutive_misses,
         }
+    }
+
+    /// The passivity guard's settings (`None` when `loop.passivity_guard = "off"`).
+    pub fn guard_config(&self) -> Option<hapbrake_core::guard::GuardConfig> {
+        use hapbrake_core::guard::{GuardAction, GuardConfig};
+        let action = match self.rt.passivity_guard {
+            GuardMode::Off => return None,
+            GuardMode::Monitor => GuardAction::Monitor,
+            GuardMode::Release => GuardAction::Release,
+        };
+        Some(GuardConfig {
+            power_tolerance: self.rt.passivity_power_tolerance_w as f32,
+            energy_n_floor: self
+                .rt
+                .passivity_energy_n_floor
+                .map_or(f32::NEG_INFINITY, |f| f as f32),
+            deadband: vec2(self.controller.velocity_deadband),
+            action,
+        })
     }
 
     /// The controller parameters; `kind_override` (e.g. `--controller`) replaces
@@ -831,6 +880,24 @@ impl Config {
                 &l.log_buffer.to_string(),
                 "16 ≤ log_buffer ≤ 16777216 samples",
             ));
+        }
+        v.range(
+            "loop.passivity_power_tolerance_w",
+            l.passivity_power_tolerance_w,
+            0.0,
+            true,
+            1e6,
+            "0 ≤ passivity_power_tolerance_w ≤ 1e6 W",
+        )?;
+        if let Some(f) = l.passivity_energy_n_floor {
+            v.range(
+                "loop.passivity_energy_n_floor",
+                f,
+                -1e9,
+                true,
+                0.0,
+                "-1e9 ≤ passivity_energy_n_floor ≤ 0 J",
+            )?;
         }
         // [serial]
         let se = &self.serial;
@@ -1259,6 +1326,16 @@ mod tests {
             ),
             ("loop.max_q_jump_rad=0", "loop.max_q_jump_rad", "0"),
             ("loop.max_qdot_rad_s=-5", "loop.max_qdot_rad_s", "-5"),
+            (
+                "loop.passivity_power_tolerance_w=-1",
+                "loop.passivity_power_tolerance_w",
+                "-1",
+            ),
+            (
+                "loop.passivity_energy_n_floor=1",
+                "loop.passivity_energy_n_floor",
+                "1",
+            ),
             ("loop.rate_hz=500", "loop.rate_hz", "500"),
             ("loop.log_buffer=1", "loop.log_buffer", "1"),
             ("sim.physics_rate_hz=1", "sim.physics_rate_hz", "1"),

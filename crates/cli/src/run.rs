@@ -296,6 +296,7 @@ where
             Schedule::Absolute
         },
         limits: cfg.safety_limits(),
+        guard: cfg.guard_config(),
     };
     let torque_limit = cfg.brakes.torque_limit;
     let counts = cfg.encoders.counts_per_rev;
@@ -455,6 +456,13 @@ fn summary_json<E>(
             "tick": q3(&st.tick),
         },
         "drift_us": drift_us,
+        "passivity": o.and_then(|o| o.guard).map(|g| json!({
+            "mode": format!("{:?}", cfg.rt.passivity_guard).to_lowercase(),
+            "positive_work_ticks": g.positive_work_ticks,
+            "energy_bound_ticks": g.energy_bound_ticks,
+            "max_brake_power_w": g.max_power,
+            "min_energy_n": if g.min_energy_n.is_finite() { json!(g.min_energy_n) } else { json!(null) },
+        })),
         "log": args.log.as_ref().map(|p| p.display().to_string()),
         "log_samples": x.pushed,
         "log_written": x.log_written,

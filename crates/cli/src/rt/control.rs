@@ -22,6 +22,7 @@
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
+use hapbrake_core::guard::{GuardAction, GuardConfig, GuardStats, PassivityGuard};
 use hapbrake_core::{
     BrakeCommand, Controller, Device, DeviceError, DeviceInfo, Environment, Kinematics, TickOutput,
     Vec2,
@@ -53,6 +54,9 @@ pub struct LoopParams {
     pub schedule: Schedule,
     /// Safety bounds.
     pub limits: SafetyLimits,
+    /// The passivity guard (core's `PassivityGuard`): `None` off; in `Monitor` mode it
+    /// counts brake-power and energy violations, in `Release` mode a violation is a fault.
+    pub guard: Option<GuardConfig>,
 }
 
 /// Why the loop (or the session) ended.
@@ -118,6 +122,8 @@ pub struct LoopOutcome<E> {
     pub min_energy: f32,
     /// Ticks with the held environment in contact.
     pub contact_ticks: u64,
+    /// What the passivity guard saw (`None` when it was off).
+    pub guard: Option<GuardStats>,
 }
 
 /// The torque actually written by a command, N·m.
@@ -165,7 +171,9 @@ where
         min_energy_n: f32::INFINITY,
         min_energy: f32::INFINITY,
         contact_ticks: 0,
+        guard: None,
     };
+    let mut guard = params.guard.map(PassivityGuard::new);
     loop {
         if params.max_ticks.is_some_and(|m| o.ticks >= m) {
             o.reason = ExitReason::Completed;
@@ -204,11 +212,21 @@ where
         };
         // step + safety checks
         let t1 = clock.now();
-        let out = ctrl.step(&sensors);
-        let fault = safety
+        let mut out = ctrl.step(&sensors);
+        let mut fault = safety
             .check_sensors(&sensors)
             .and_then(|()| safety.check_output(&out))
             .err();
+        if let (Some(g), None) = (guard.as_mut(), fault) {
+            if let Some(v) = g.check(&mut out, sensors.qdot) {
+                if params
+                    .guard
+                    .is_some_and(|c| c.action == GuardAction::Release)
+                {
+                    fault = Some(Fault::Passivity(v));
+                }
+            }
+        }
         let command = if fault.is_some() {
             BrakeCommand::RELEASE
         } else {
@@ -274,6 +292,7 @@ where
             Schedule::Relative => wake.saturating_add(period),
         };
     }
+    o.guard = guard.map(|g| g.stats());
     o
 }
 

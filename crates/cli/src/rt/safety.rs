@@ -6,6 +6,7 @@
 //! deadlines). Every check is O(1), allocation-free, and returns a [`Fault`] that makes
 //! the loop release the brakes and stop.
 
+use hapbrake_core::guard::Violation;
 use hapbrake_core::{ErrorKind, Sensors, StepFault, TickOutput, Vec2};
 
 /// Bounds of the safety checks (from the `[loop]` table).
@@ -105,6 +106,9 @@ pub enum Fault {
     },
     /// The direct controller got no hand force.
     MissingHandForce,
+    /// The passivity guard (in `release` mode) saw a brake about to do positive work, or
+    /// the normal energy below its floor.
+    Passivity(Violation),
     /// Too many consecutive missed deadlines.
     DeadlineMisses {
         /// How many in a row.
@@ -123,6 +127,7 @@ impl Fault {
             Fault::Workspace { .. } => "left_workspace",
             Fault::Singular { .. } => "singular_configuration",
             Fault::MissingHandForce => "missing_hand_force",
+            Fault::Passivity(_) => "passivity",
             Fault::DeadlineMisses { .. } => "missed_deadlines",
         }
     }
@@ -164,6 +169,15 @@ impl std::fmt::Display for Fault {
             Fault::MissingHandForce => write!(
                 f,
                 "the direct controller needs a hand force sensor and the device sent none"
+            ),
+            Fault::Passivity(Violation::PositiveWork { brake, power }) => write!(
+                f,
+                "passivity guard: brake {} would deliver {power} W to the arm (loop.passivity_power_tolerance_w)",
+                brake + 1
+            ),
+            Fault::Passivity(Violation::EnergyBound { energy_n }) => write!(
+                f,
+                "passivity guard: normal energy {energy_n} J fell below loop.passivity_energy_n_floor"
             ),
             Fault::DeadlineMisses { consecutive } => write!(
                 f,
