@@ -107,7 +107,8 @@ pub struct EmulateArgs {
     #[arg(long, value_name = "F")]
     pub record: Option<PathBuf>,
     /// Run the emulator under SCHED_FIFO at this priority (1–99; needs root or
-    /// `ulimit -r`), so that it answers within tens of µs on a loaded machine.
+    /// `ulimit -r`). On a small, loaded machine this can make pty latency worse: the
+    /// kernel delivers pty data from a normal-priority worker thread.
     #[arg(long, value_name = "PRIO")]
     pub fifo_priority: Option<u8>,
 }
