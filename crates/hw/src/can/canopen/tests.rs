@@ -458,6 +458,38 @@ mod master_tests {
     }
 
     #[test]
+    fn a_silent_heartbeat_is_detected_while_pdos_go_on() {
+        let mut dev = CanopenDevice::new(
+            bus(),
+            CanopenConfig {
+                heartbeat_producer_ms: 10,
+                heartbeat_timeout: Duration::from_millis(60),
+                ..cfg()
+            },
+        );
+        dev.configure().unwrap();
+        dev.activate().unwrap();
+        for _ in 0..30 {
+            dev.read().unwrap();
+            dev.write(&BrakeCommand::RELEASE).unwrap();
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        // node 2 stops producing heartbeats (0x1017 := 0) but still answers SYNC
+        dev.sdo_write(2, OD_HEARTBEAT_TIME, 0, 0, 2).unwrap();
+        let t0 = std::time::Instant::now();
+        let err = loop {
+            match dev.read() {
+                Ok(_) => dev.write(&BrakeCommand::RELEASE).unwrap(),
+                Err(e) => break e,
+            }
+            std::thread::sleep(Duration::from_millis(1));
+            assert!(t0.elapsed() < Duration::from_secs(2), "never detected");
+        };
+        assert_eq!(err.kind(), ErrorKind::Disconnected, "{err}");
+        assert!(err.to_string().contains("node 2: no heartbeat"), "{err}");
+    }
+
+    #[test]
     fn wrong_profile_is_incompatible() {
         struct NotADrive;
         impl CanBus for NotADrive {
