@@ -148,7 +148,7 @@ pub fn ve_divider(period_s: f64, ve_rate_hz: f64) -> Result<u32, SimError> {
         return Err(SimError::InvalidParameter(format!(
             "ve rate {ve_rate_hz} Hz is invalid: allowed a rate that divides the control \
              rate {} Hz",
-            1.0 / period_s
+            (1.0e3 / period_s).round() / 1.0e3
         )));
     }
     Ok(r as u32)
