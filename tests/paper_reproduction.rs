@@ -9,6 +9,7 @@
 //! - (b′) `indirect_beats_basic_for_a_family_of_hands` — the same over three hand
 //!   stiffnesses and both rates, since the loop's details move with small changes;
 //!   `indirect_penetration_is_of_the_papers_order` — a few mm, like the paper's 5·10⁴ N;
+//!   `indirect_control_needs_encoder_resolution` — eq. 16 only sees resolved pullbacks;
 //! - (c) `basic_interface_is_worse_at_20_hz` — the slower VE makes basic more active
 //!   (Fig. 14);
 //! - (d) `sdof_brake_interface_energy_stays_non_negative` — Fig. 5;
@@ -160,6 +161,30 @@ fn indirect_penetration_is_of_the_papers_order() {
         let p = get("indirect", ve).mean_penetration_m.unwrap_or(0.0);
         assert!((1.0e-3..1.0e-2).contains(&p), "{ve} Hz: {p} m");
     }
+}
+
+/// Eq. 16 only sees a pullback the encoders resolve: with 4096 counts per brake-shaft
+/// revolution the indirect controller loses its passivity, with the default 16384 it keeps
+/// it (docs/reproduction.md, "Encoder resolution").
+#[test]
+fn indirect_control_needs_encoder_resolution() {
+    let run_cpr = |cpr: u32| {
+        let mut s =
+            Scenario::preset(ScenarioName::WallFollowing, ControllerKind::Indirect, 100.0).unwrap();
+        s.model.counts_per_rev = [cpr, cpr];
+        s.run_metrics().unwrap()
+    };
+    let (coarse, fine) = (run_cpr(4096), run_cpr(65536));
+    assert!(
+        coarse.min_energy_n < -1.0,
+        "4096 counts: {}",
+        coarse.min_energy_n
+    );
+    assert!(
+        fine.min_energy_n >= 0.0,
+        "65536 counts: {}",
+        fine.min_energy_n
+    );
 }
 
 #[test]
