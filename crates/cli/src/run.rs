@@ -462,6 +462,7 @@ fn summary_json<E>(
             "energy_bound_ticks": g.energy_bound_ticks,
             "max_brake_power_w": g.max_power,
             "min_energy_n": if g.min_energy_n.is_finite() { json!(g.min_energy_n) } else { json!(null) },
+            "tripped": matches!(r.reason, ExitReason::Fault(rt::Fault::Passivity(_))),
         })),
         "log": args.log.as_ref().map(|p| p.display().to_string()),
         "log_samples": x.pushed,

@@ -37,6 +37,8 @@
 //! - SocketCAN → `socketcan_rows_need_vcan` (skips, saying why, without `vcan0`)
 //! - N consecutive missed deadlines → `consecutive_missed_deadlines_are_a_safety_fault`
 //! - SIGINT, SIGTERM → `sigint_releases_and_exits_5`, `sigterm_releases_and_exits_5`
+//! - the host dies (SIGKILL) → `host_killed_the_board_watchdog_releases`
+//! - the passivity guard in release mode → `passivity_guard_release_is_a_safety_fault`
 //! - a full disk for the log → `full_disk_for_the_log_is_reported`
 //! - a singular arm configuration → `singular_configuration_is_a_safety_fault`
 //! - leaving the workspace → `leaving_the_workspace_is_a_safety_fault`
@@ -600,6 +602,148 @@ fn signal_row(name: &str, sig: &str) {
     assert_log_complete(&o, &log, Last::Logged);
     assert_released_on_the_wire(&emu.record);
     assert!(o.wall < Duration::from_secs(15));
+}
+
+/// The host dies (SIGKILL: no signal handler, no release on the wire) while braking: the
+/// board's watchdog releases the brakes by itself within `serial.watchdog_ms`.
+#[test]
+fn host_killed_the_board_watchdog_releases() {
+    use hapbrake_hw::protocol::{
+        encode_frame, Accumulator, Command, FrameView, Message, CMD_ENABLE, MAX_WIRE_LEN,
+        ST_ENABLED, ST_WATCHDOG_TRIPPED,
+    };
+    use std::io::{Read, Write};
+    let _one = one_at_a_time();
+    // real-time emulator: its watchdog runs on the wall clock
+    let emu = Emu::start_with(
+        "sigkill",
+        Protocol::Serial,
+        Faults::default(),
+        false,
+        sim_plant(|_| {}),
+        pass(),
+    );
+    let log = tmp("sigkill.csv");
+    let mut cmd = run_cmd(&emu.backend(Protocol::Serial), &log, 30.0);
+    // 100 ms watchdog: long enough for a loaded test machine, still a bound
+    cmd.args(["--set", TOLERANT, "--set", SERIAL_TIMEOUT])
+        .args(["--set", "serial.watchdog_ms=100"]);
+    let mut child = Bounded::spawn(cmd, "sigkill");
+    let t0 = Instant::now();
+    while emu.writes.load(Ordering::Relaxed) < 400 {
+        assert!(
+            t0.elapsed() < Duration::from_secs(10),
+            "the run did not start"
+        );
+        if child.exited() {
+            panic!(
+                "hapbrake ended early: {:?}",
+                child.wait(Duration::from_secs(1))
+            );
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    child.signal("-KILL");
+    let o = child.wait(Duration::from_secs(5));
+    assert_eq!(o.code, None, "killed by a signal");
+    // the last command the host sent was braking: nobody released the brakes
+    let rec = read_record(&emu.record);
+    assert!(
+        matches!(rec.last(), Some(Rec::Serial { enable: true, torque }) if *torque != [0, 0]),
+        "last command before the kill: {:?}",
+        rec.last()
+    );
+    std::thread::sleep(Duration::from_millis(150));
+    // another host asks the board for its state with an enabling command: the watchdog
+    // tripped, the brakes are released and stay so until a command with ENABLE clear
+    let mut port = hapbrake_hw::serialport::new(&emu.path, 1_000_000)
+        .timeout(Duration::from_millis(200))
+        .open()
+        .expect("reopen the port");
+    let mut buf = [0u8; MAX_WIRE_LEN];
+    let n = encode_frame(
+        &Message::Command(Command {
+            seq: 40_000,
+            flags: CMD_ENABLE,
+            watchdog_ms: 100,
+            torque_mnm: [100, 100],
+        }),
+        &mut buf,
+    )
+    .unwrap();
+    let mut acc = Accumulator::new();
+    let mut rx = [0u8; 64];
+    let t0 = Instant::now();
+    let mut sent = 0;
+    let status = 'found: loop {
+        assert!(t0.elapsed() < Duration::from_secs(2), "no feedback");
+        if sent < 5 && t0.elapsed() >= Duration::from_millis(100 * sent) {
+            // a delimiter first: the killed host may have left half a frame behind
+            port.write_all(&[0]).unwrap();
+            port.write_all(&buf[..n]).unwrap();
+            sent += 1;
+        }
+        let k = port.read(&mut rx).unwrap_or(0);
+        for &b in &rx[..k] {
+            if let Some(Ok(raw)) = acc.push(b) {
+                if let Ok(Message::Feedback(f)) = Message::parse(&FrameView::new_unchecked(raw)) {
+                    if f.seq == 40_000 {
+                        break 'found f.status;
+                    }
+                }
+            }
+        }
+    };
+    assert_ne!(
+        status & ST_WATCHDOG_TRIPPED,
+        0,
+        "watchdog tripped: 0x{status:04X}"
+    );
+    assert_eq!(status & ST_ENABLED, 0, "brakes released: 0x{status:04X}");
+    // No flush on SIGKILL: the log holds what the logger's 64 KiB buffer had written,
+    // complete rows except perhaps the last.
+    let text = std::fs::read_to_string(&log).unwrap_or_default();
+    let mut lines: Vec<&str> = text.split_inclusive('\n').collect();
+    if lines.last().is_some_and(|l| !l.ends_with('\n')) {
+        lines.pop();
+    }
+    let cols = lines.first().map_or(0, |h| h.split(',').count());
+    assert!(lines.len() > 100, "{} complete lines", lines.len());
+    assert!(lines.iter().all(|l| l.split(',').count() == cols));
+}
+
+#[test]
+fn passivity_guard_release_is_a_safety_fault() {
+    let _one = one_at_a_time();
+    // The basic interface (α = 1, no energy control) drives the normal energy negative on
+    // the wall; with the guard in release mode and a floor of −0.1 mJ that ends the run.
+    let (o, log, emu) = serial_row(
+        "passivity",
+        Faults::default(),
+        sim_plant(|_| {}),
+        pass(),
+        10.0,
+        &[
+            TOLERANT,
+            "controller.kind=basic",
+            "loop.passivity_guard=release",
+            "loop.passivity_energy_n_floor=-1e-4",
+        ],
+    );
+    o.expect(4, "passivity");
+    let msg = o.error_line();
+    assert!(
+        msg.contains("passivity guard") && msg.contains("passivity_energy_n_floor"),
+        "{msg}"
+    );
+    assert!(
+        o.json["passivity"]["energy_bound_ticks"].as_u64() >= Some(1),
+        "{}",
+        o.json
+    );
+    let rows = assert_log_complete(&o, &log, Last::Logged);
+    assert_eq!(rows.last().unwrap().tau, [0.0, 0.0]);
+    assert_released_on_the_wire(&emu.record);
 }
 
 #[test]

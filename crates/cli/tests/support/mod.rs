@@ -293,10 +293,24 @@ pub struct Emu {
 }
 
 impl Emu {
+    /// A lockstep emulator (one plant period per command).
     pub fn start(
         name: &str,
         protocol: Protocol,
         faults: Faults,
+        plant: Box<dyn Plant>,
+        tamper: Tamper,
+    ) -> Emu {
+        Self::start_with(name, protocol, faults, true, plant, tamper)
+    }
+
+    /// `lockstep: false`: the plant and the board's clock (and so its watchdog) follow
+    /// the wall clock.
+    pub fn start_with(
+        name: &str,
+        protocol: Protocol,
+        faults: Faults,
+        lockstep: bool,
         mut plant: Box<dyn Plant>,
         tamper: Tamper,
     ) -> Emu {
@@ -306,7 +320,7 @@ impl Emu {
         let opts = EmulatorOptions {
             protocol,
             faults,
-            lockstep: true,
+            lockstep,
             record: Some(record.clone()),
             ..EmulatorOptions::default()
         };
