@@ -149,6 +149,13 @@ pub struct Truth {
     pub kinetic_energy_j: f64,
     /// Physics steps in which the exact stick/slip enumeration failed (should stay 0).
     pub inexact_steps: u64,
+    /// Mean power of the brakes over the last period, W (≤ 0).
+    pub brake_power_w: f64,
+    /// Signed depth of the handle behind the followed wall's surface, m (negative in free
+    /// space; `-inf` without a wall).
+    pub depth_m: f64,
+    /// Whether the true handle is inside the wall.
+    pub contact: bool,
 }
 
 /// A small deterministic normal-noise generator (splitmix64 + Box–Muller).
@@ -198,6 +205,7 @@ pub struct Simulator {
     noise: Noise,
     tick: u64,
     truth: Truth,
+    work_at_last_period: f64,
     sensors: Sensors,
 }
 
@@ -303,6 +311,7 @@ impl Simulator {
             filter_gain,
             tick: 0,
             truth: Truth::default(),
+            work_at_last_period: 0.0,
             sensors: Sensors::default(),
         };
         sim.update_truth(DVec2::ZERO, DVec2::ZERO);
@@ -437,11 +446,16 @@ impl Simulator {
 
     fn update_truth(&mut self, brake_torque: DVec2, slip_fraction: DVec2) {
         let e = self.arm.eval_trig(&self.trig, self.qd);
-        let hs = match &self.hand {
-            Some(h) => h.force(self.t, e.x, e.xd),
-            None => Default::default(),
+        let (hs, depth) = match &self.hand {
+            Some(h) => (h.force(self.t, e.x, e.xd), h.surface.project(e.x).1),
+            None => (Default::default(), f64::NEG_INFINITY),
         };
+        let work_before = self.work_at_last_period;
+        self.work_at_last_period = self.truth.brake_work_j;
         let t = &mut self.truth;
+        t.brake_power_w = (t.brake_work_j - work_before) / self.period;
+        t.depth_m = depth;
+        t.contact = depth > 0.0;
         t.t_s = self.t;
         t.q = self.q;
         t.qd = self.qd;
@@ -600,6 +614,13 @@ mod tests {
         }
         assert!(s.truth().x.y > 0.192, "{}", s.truth().x);
         assert!(s.truth().brake_positive_work_j == 0.0);
+        // nothing stops it: it ends up in the (virtual) wall
+        for _ in 0..700 {
+            s.step(&BrakeCommand::RELEASE).unwrap();
+        }
+        let t = s.truth();
+        assert!(t.contact && t.depth_m > 0.0, "{t:?}");
+        assert!(t.brake_power_w <= 0.0 && t.brake_power_w > -0.01);
     }
 
     #[test]
@@ -640,7 +661,10 @@ mod tests {
         assert_eq!(t.qd.y, 0.0);
         assert!(t.brake_positive_work_j == 0.0);
         assert!(t.brake_work_j <= 0.0);
+        assert!(t.brake_power_w <= 0.0);
         assert_eq!(t.inexact_steps, 0);
+        // moving along J's first column only, the handle never reaches the wall
+        assert!(!t.contact && t.depth_m < 0.0, "{t:?}");
     }
 
     /// Without forces the symplectic integrator keeps the kinetic energy of a spinning arm
