@@ -4,7 +4,7 @@
 //! calling `finish(module::run(args))`.
 
 use clap::{Parser, Subcommand};
-use hapbrake_cli::{analyze, finish, plot, run, sim_cmd, sweep, EXIT_CODES_HELP};
+use hapbrake_cli::{analyze, emulate, finish, plot, run, sim_cmd, sweep, EXIT_CODES_HELP};
 
 /// Control, simulate and analyse haptic devices that use electric brakes.
 #[derive(Parser)]
@@ -24,6 +24,8 @@ enum Command {
     Sim(sim_cmd::SimArgs),
     /// Run a scenario over a grid of parameter values on all cores; a table of metrics.
     Sweep(sweep::SweepArgs),
+    /// Emulate a device (board protocol or CANopen over SLCAN) on a pseudo-terminal.
+    Emulate(emulate::EmulateArgs),
     /// Draw the paper's panels from `hapbrake sim --log` CSV files as SVG.
     Plot(plot::PlotArgs),
 }
@@ -35,6 +37,7 @@ fn main() -> std::process::ExitCode {
         Command::Analyze(args) => finish(analyze::run(args)),
         Command::Sim(args) => finish(sim_cmd::run(args)),
         Command::Sweep(args) => finish(sweep::run(args)),
+        Command::Emulate(args) => finish(emulate::run(args)),
         Command::Plot(args) => finish(plot::run(args)),
     }
 }
