@@ -958,6 +958,25 @@ mod tests {
             .filter(|w| w[0].contact && !w[1].contact)
             .count() as u64;
         assert_eq!(edges, m.separations);
+        // DESIGN.md: energy and energy_n follow from fvec and x, y alone (eq. 11, 14), with
+        // the normal of the held F_ve
+        let (mut e, mut en) = (0.0f64, 0.0f64);
+        let mut worst: f64 = 0.0;
+        for w in out.records.windows(2) {
+            let (a, b) = (&w[0], &w[1]);
+            let dx = DVec2::new(b.x - a.x, b.y - a.y);
+            let f = DVec2::new(a.fvec_x, a.fvec_y);
+            let n = DVec2::new(a.fve_x, a.fve_y).normalize_or_zero();
+            e += f.dot(dx);
+            en += f.dot(n) * dx.dot(n);
+            let scale = 1.0 + b.energy.abs().max(b.energy_n.abs());
+            worst = worst.max((e - b.energy).abs() / scale);
+            worst = worst.max((en - b.energy_n).abs() / scale);
+        }
+        assert!(
+            worst < 1e-3,
+            "energies not reproducible from the log: {worst}"
+        );
         let mut csv = Vec::new();
         write_csv(&mut csv, &out.records[..3]).unwrap();
         let text = String::from_utf8(csv).unwrap();
