@@ -10,6 +10,11 @@
 //! penetration): `C' = (g_true i + C_residual − C) / τ_b`, integrated exactly per physics
 //! step. `g_true = gain_error · g_nominal`.
 //!
+//! Not modelled: a static friction above the sliding one (magnetic-particle brakes have
+//! almost none: the particle chains shear at the same torque they hold), the brake's
+//! current–torque hysteresis (a few % of the rating), and the amplifier's own bandwidth
+//! (folded into the lag).
+//!
 //! ## Stick–slip, exact for coupled shafts
 //!
 //! Each brake is a Coulomb friction element of capacity `C_i`: slipping, it acts with
