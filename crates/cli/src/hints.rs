@@ -7,6 +7,8 @@
 //!
 //! - [`device_open`]: a backend that cannot be opened (wrong path, no permission, port in
 //!   use, not a serial port, no such network interface, no SocketCAN in this kernel);
+//! - [`device_fault`]: a device error during a run (timeout, disconnect, corrupt link,
+//!   device fault, stale sensor);
 //! - [`did_you_mean`]: an `unknown field `x`, expected one of …` message gets the closest
 //!   expected key;
 //! - [`unknown_key_in_set`]: an unknown key that a `--set` introduced is reported against
@@ -76,6 +78,28 @@ pub fn device_open(backend_kind: &str, target: &str, e: &(dyn Error + 'static)) 
     };
     if hint.is_empty() {
         hint
+    } else {
+        format!("; {hint}")
+    }
+}
+
+/// `; <what to do>` after a device error of category `kind` during a run on a backend of
+/// kind `backend_kind` (`serial`, `can`, `slcan`, `sim`), or an empty string.
+pub fn device_fault(backend_kind: &str, kind: hapbrake_core::ErrorKind) -> String {
+    use hapbrake_core::ErrorKind as K;
+    let can = backend_kind == "can" || backend_kind == "slcan";
+    let hint = match kind {
+        K::Timeout if can => "check the bus wiring and termination, the drives' power and canopen.nodes, or raise canopen.pdo_timeout_ms",
+        K::Timeout => "check the cable, the board's power and serial.baud_rate, or raise serial.reply_timeout_ms",
+        K::Disconnected if can => "a drive went silent: check its power and the bus",
+        K::Disconnected => "the device was unplugged or powered off: reconnect it and run again",
+        K::Protocol => "the link corrupts data: check the cable, its shielding and the bit rate",
+        K::DeviceFault => "remove the cause of the device's fault, then run again",
+        K::Sensor => "check the encoder and its wiring",
+        _ => "",
+    };
+    if hint.is_empty() || backend_kind == "sim" {
+        String::new()
     } else {
         format!("; {hint}")
     }

@@ -375,11 +375,19 @@ fn outcome_message<E: Display>(r: &SessionReport<E>, args: &RunArgs) -> (ExitCod
                 .as_ref()
                 .map(|o| format!(" at tick {}", o.ticks))
                 .unwrap_or_default();
-            Some(format!(
-                "{}: {f}{}{tick}; brakes released",
-                args.backend,
-                dev(&r.device_error)
-            ))
+            let what = format!("{}: {f}{}{tick}", args.backend, dev(&r.device_error));
+            let released = if what.contains("brakes released") {
+                ""
+            } else {
+                "; brakes released"
+            };
+            let hint = match f {
+                rt::Fault::Device { kind, .. } => {
+                    crate::hints::device_fault(args.backend.kind(), kind)
+                }
+                _ => String::new(),
+            };
+            Some(format!("{what}{released}{hint}"))
         }
     };
     let msg = match (&r.deactivate_error, msg) {

@@ -379,6 +379,10 @@ fn late_frame_beyond_the_timeout_is_a_device_error() {
         msg.contains("Timeout") && msg.to_lowercase().contains("no feedback from the board"),
         "{msg}"
     );
+    assert!(
+        msg.contains("check the cable") && msg.contains("serial.reply_timeout_ms"),
+        "what to do: {msg}"
+    );
     let tick = fault_tick(msg);
     assert!((297..=302).contains(&tick), "detected at tick {tick}");
     assert_log_complete(&o, &log, Last::ReadFailed);
@@ -405,6 +409,7 @@ fn stale_encoder_is_a_device_error() {
         msg.contains("stale sample") && msg.contains("Sensor"),
         "{msg}"
     );
+    assert!(msg.contains("check the encoder"), "what to do: {msg}");
     let tick = fault_tick(msg);
     // frozen from command 301 (read at tick 300), three stale ticks tolerated
     assert!((300..=304).contains(&tick), "detected at tick {tick}");
@@ -431,6 +436,11 @@ fn board_fault_is_a_device_error() {
     assert!(
         msg.contains("board fault") && msg.contains("over-current"),
         "{msg}"
+    );
+    assert_eq!(
+        msg.matches("brakes released").count(),
+        1,
+        "said once: {msg}"
     );
     let tick = fault_tick(msg);
     assert!((297..=301).contains(&tick), "detected at tick {tick}");
@@ -907,6 +917,11 @@ fn canopen_emcy_is_a_device_error() {
         msg.contains("node 2") && msg.contains("EMCY 0x2310"),
         "{msg}"
     );
+    assert!(
+        msg.contains("vendor bytes 48 42 45 4D 55") && !msg.contains('['),
+        "no Debug dump: {msg}"
+    );
+    assert!(msg.contains("remove the cause"), "what to do: {msg}");
     let tick = fault_tick(msg);
     assert!((297..=302).contains(&tick), "detected at tick {tick}");
     assert_log_complete(&o, &log, Last::ReadFailed);

@@ -154,7 +154,7 @@ pub enum CanopenDeviceError {
         state: NmtState,
     },
     /// A drive sent an emergency.
-    #[error("node {node}: EMCY 0x{code:04X} ({}), error register 0x{register:02X}, vendor {vendor:02X?}", emcy_description(*.code))]
+    #[error("node {node}: EMCY 0x{code:04X} ({}), error register 0x{register:02X}, vendor bytes {}", emcy_description(*.code), vendor.iter().map(|b| format!("{b:02X}")).collect::<Vec<_>>().join(" "))]
     Emcy {
         /// Node.
         node: u8,
