@@ -99,16 +99,22 @@ pub fn decode(src: &[u8], dst: &mut [u8]) -> Result<usize, ProtocolError> {
     Ok(out)
 }
 
-/// Splits a byte stream at `0x00` delimiters and COBS-decodes each frame into a fixed
-/// buffer of `N` bytes. No allocation; usable in an interrupt handler or a poll loop.
+/// Splits a byte stream at `0x00` delimiters and COBS-decodes each frame on the fly
+/// into a fixed buffer of `N` bytes (one pass, no second buffer). No allocation; usable
+/// in an interrupt handler or a poll loop.
 ///
-/// A frame longer than `N` encoded bytes is reported once as
-/// [`ProtocolError::FrameTooLong`] and skipped up to the next delimiter (resync).
+/// A frame that decodes to more than `N` bytes is reported once as
+/// [`ProtocolError::FrameTooLong`] at its delimiter and skipped (resync); a frame whose
+/// last code byte announces more bytes than arrived is [`ProtocolError::CobsOverrun`],
+/// exactly as [`decode`] reports it.
 #[derive(Clone, Debug)]
 pub struct FrameAccumulator<const N: usize> {
-    enc: [u8; N],
     dec: [u8; N],
     len: usize,
+    enc_len: usize,
+    code: u8,
+    code_at: usize,
+    code_left: u8,
     overflow: bool,
 }
 
@@ -122,9 +128,12 @@ impl<const N: usize> FrameAccumulator<N> {
     /// An empty accumulator.
     pub const fn new() -> Self {
         FrameAccumulator {
-            enc: [0; N],
             dec: [0; N],
             len: 0,
+            enc_len: 0,
+            code: 0,
+            code_at: 0,
+            code_left: 0,
             overflow: false,
         }
     }
@@ -132,40 +141,68 @@ impl<const N: usize> FrameAccumulator<N> {
     /// Forget any partial frame (e.g. after a port was reopened).
     pub fn clear(&mut self) {
         self.len = 0;
+        self.enc_len = 0;
+        self.code = 0;
+        self.code_at = 0;
+        self.code_left = 0;
         self.overflow = false;
     }
 
     /// Number of encoded bytes of the partial frame held.
     pub fn pending(&self) -> usize {
-        self.len
+        self.enc_len
+    }
+
+    #[inline]
+    fn emit(&mut self, x: u8) {
+        match self.dec.get_mut(self.len) {
+            Some(slot) => {
+                *slot = x;
+                self.len += 1;
+            }
+            None => self.overflow = true,
+        }
     }
 
     /// Feed one byte. Returns `Some` when `b` was a delimiter that closed a non-empty
     /// frame: the decoded (raw) frame bytes, or the reason it could not be decoded.
+    #[inline]
     pub fn push(&mut self, b: u8) -> Option<Result<&[u8], ProtocolError>> {
         if b == 0 {
-            let len = self.len;
-            let overflow = self.overflow;
-            self.len = 0;
-            self.overflow = false;
+            let (len, enc_len, overflow) = (self.len, self.enc_len, self.overflow);
+            let (code, code_at, code_left) = (self.code, self.code_at, self.code_left);
+            self.clear();
+            if enc_len == 0 {
+                return None; // back-to-back delimiters: idle line, not a frame
+            }
             if overflow {
                 return Some(Err(ProtocolError::FrameTooLong { capacity: N }));
             }
-            if len == 0 {
-                return None; // back-to-back delimiters: idle line, not a frame
+            if code_left != 0 {
+                return Some(Err(ProtocolError::CobsOverrun {
+                    offset: code_at,
+                    code,
+                    available: usize::from(code.saturating_sub(1).saturating_sub(code_left)),
+                }));
             }
-            let src = self.enc.get(..len).unwrap_or(&[]);
-            return Some(match decode(src, &mut self.dec) {
-                Ok(n) => Ok(self.dec.get(..n).unwrap_or(&[])),
-                Err(e) => Err(e),
-            });
+            return Some(Ok(self.dec.get(..len).unwrap_or(&[])));
         }
-        match self.enc.get_mut(self.len) {
-            Some(slot) => {
-                *slot = b;
-                self.len = self.len.saturating_add(1);
+        self.enc_len = self.enc_len.saturating_add(1);
+        if self.overflow {
+            return None;
+        }
+        if self.code_left == 0 {
+            // a code byte: the previous block, unless it was a full 254-byte one (or
+            // there was none), ended with an implied zero
+            if self.code != 0 && self.code != 0xFF {
+                self.emit(0);
             }
-            None => self.overflow = true,
+            self.code = b;
+            self.code_at = self.enc_len - 1;
+            self.code_left = b - 1;
+        } else {
+            self.emit(b);
+            self.code_left -= 1;
         }
         None
     }

@@ -335,3 +335,23 @@ proptest! {
         }
     }
 }
+
+proptest! {
+    /// The on-the-fly decoder of the accumulator and the one-shot `cobs::decode` agree,
+    /// errors included, on every zero-free input.
+    #[test]
+    fn accumulator_agrees_with_one_shot_decode(bytes in proptest::collection::vec(1u8..=255, 0..400)) {
+        let mut acc = cobs::FrameAccumulator::<512>::new();
+        for &b in &bytes {
+            prop_assert!(acc.push(b).is_none());
+        }
+        let streamed = acc.push(0).map(|r| r.map(<[u8]>::to_vec));
+        let mut dec = [0u8; 512];
+        let one_shot = cobs::decode(&bytes, &mut dec).map(|n| dec[..n].to_vec());
+        if bytes.is_empty() {
+            prop_assert_eq!(streamed, None);
+        } else {
+            prop_assert_eq!(streamed, Some(one_shot));
+        }
+    }
+}
