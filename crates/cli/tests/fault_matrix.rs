@@ -276,11 +276,13 @@ fn disconnect_mid_run_is_a_device_error() {
         msg.contains(&emu.path) && msg.contains("brakes released"),
         "{msg}"
     );
-    // A pulled cable is a read error (EIO) or, if the kernel reports nothing, a timeout.
+    // The hang-up is seen at the next read (no waiting for the reply timeout).
     assert!(
-        msg.contains("Disconnected") || msg.contains("Timeout"),
-        "names the cause: {msg}"
+        msg.contains("Disconnected") && msg.contains("unplugged"),
+        "names the cause and what to do: {msg}"
     );
+    let elapsed = o.json["elapsed_s"].as_f64().unwrap();
+    assert!(elapsed < 0.398 + 0.2, "ended {elapsed} s into the run: no timeout wait");
     let tick = fault_tick(msg);
     // seq 400 is read at tick 398
     assert!(

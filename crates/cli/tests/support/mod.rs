@@ -314,7 +314,16 @@ impl Emu {
         mut plant: Box<dyn Plant>,
         tamper: Tamper,
     ) -> Emu {
-        let (master, slave) = TTYPort::pair().expect("pty pair");
+        // `pair()`'s descriptors are inherited by children: a `hapbrake` child would keep
+        // the master open and never see the hang-up when the emulator's end closes.
+        // Replace both by close-on-exec duplicates (the originals close here).
+        let (master, slave) = {
+            let (m, s) = TTYPort::pair().expect("pty pair");
+            (
+                m.try_clone_native().expect("dup master"),
+                s.try_clone_native().expect("dup slave"),
+            )
+        };
         let path = slave.name().expect("pty name");
         let record = tmp(&format!("{name}.record.csv"));
         let opts = EmulatorOptions {
