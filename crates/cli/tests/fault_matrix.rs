@@ -282,7 +282,10 @@ fn disconnect_mid_run_is_a_device_error() {
         "names the cause and what to do: {msg}"
     );
     let elapsed = o.json["elapsed_s"].as_f64().unwrap();
-    assert!(elapsed < 0.398 + 0.2, "ended {elapsed} s into the run: no timeout wait");
+    assert!(
+        elapsed < 0.398 + 0.2,
+        "ended {elapsed} s into the run: no timeout wait"
+    );
     let tick = fault_tick(msg);
     // seq 400 is read at tick 398
     assert!(
