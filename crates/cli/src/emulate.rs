@@ -24,6 +24,10 @@
 //! included, stops changing; CANopen: the position freezes while the velocity goes on).
 //! `--record F` writes every command received as CSV (flushed per line), so tests can check
 //! that the release reached the wire.
+//!
+//! Panic contract: no byte sequence from the host makes the emulator panic (it runs
+//! the `no_std` codecs and sessions of `hapbrake-hw`, which are fuzzed); port errors end
+//! [`serve`] with an [`EmulateError`].
 
 use crate::CliError;
 use hapbrake_core::{BrakeCommand, Vec2};

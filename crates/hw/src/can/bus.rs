@@ -1,4 +1,6 @@
 //! The [`CanBus`] trait (std).
+//!
+//! Panic contract: implementations return errors, never panic, on any bus condition.
 
 use super::CanFrame;
 use hapbrake_core::DeviceError;
