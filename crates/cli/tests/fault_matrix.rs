@@ -23,7 +23,8 @@
 //!   `ticks` of the `--json` summary; the last row's `t` within a few ms of the end).
 //!
 //! Index (fault → test):
-//! - device disconnect mid-run → `disconnect_mid_run_is_a_device_error`
+//! - device disconnect mid-run → `disconnect_mid_run_is_a_device_error` (the link cut),
+//!   `emulator_process_killed_mid_run_is_a_device_error` (`hapbrake emulate` killed)
 //! - a burst of corrupt frames → `corrupt_burst_is_a_device_error_naming_the_bad_frame`
 //!   (a single corrupt frame is recovered: `single_corrupt_frame_is_recovered_by_a_resend`)
 //! - a frame arriving late → `late_frame_beyond_the_timeout_is_a_device_error`
@@ -301,6 +302,81 @@ fn disconnect_mid_run_is_a_device_error() {
         .iter()
         .any(|c| matches!(c, Rec::Serial { enable: true, torque } if *torque != [0, 0])));
     assert!(emu.finish().is_err(), "the emulator's port was cut");
+}
+
+/// Both sides as processes: `hapbrake emulate --pty` (which prints its pty path on its
+/// first stdout line) and `hapbrake run` against it; the emulator process is killed
+/// mid-run.
+#[test]
+fn emulator_process_killed_mid_run_is_a_device_error() {
+    use std::io::BufRead;
+    let _one = one_at_a_time();
+    let record = tmp("emu-proc.record.csv");
+    let mut emu = std::process::Command::new(env!("CARGO_BIN_EXE_hapbrake"));
+    emu.args([
+        "emulate",
+        "--protocol",
+        "serial",
+        "--pty",
+        "--lockstep",
+        "--record",
+    ])
+    .arg(&record)
+    .stdin(std::process::Stdio::null())
+    .stdout(std::process::Stdio::piped())
+    .stderr(std::process::Stdio::null());
+    let mut emu = support::KillOnDrop(emu.spawn().expect("spawn hapbrake emulate"));
+    let stdout = emu.0.stdout.take().expect("stdout");
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let mut line = String::new();
+        let _ = std::io::BufReader::new(stdout).read_line(&mut line);
+        let _ = tx.send(line);
+    });
+    let line = rx
+        .recv_timeout(Duration::from_secs(10))
+        .expect("the emulator printed its pty");
+    let path = line
+        .trim()
+        .strip_prefix("pty: ")
+        .unwrap_or_else(|| panic!("first line: {line:?}"))
+        .to_string();
+    let log = tmp("emu-proc.csv");
+    let mut cmd = run_cmd(&format!("serial:{path}"), &log, 30.0);
+    cmd.args(["--set", TOLERANT, "--set", SERIAL_TIMEOUT]);
+    let mut run = Bounded::spawn(cmd, "emu-proc");
+    // wait for braking (the default hand reaches the wall after ≈ 0.5 s)
+    let t0 = Instant::now();
+    while !read_record(&record)
+        .iter()
+        .skip(300)
+        .any(|c| matches!(c, Rec::Serial { enable: true, torque } if *torque != [0, 0]))
+    {
+        assert!(t0.elapsed() < Duration::from_secs(15), "never braked");
+        if run.exited() {
+            panic!(
+                "hapbrake run ended early: {:?}",
+                run.wait(Duration::from_secs(1))
+            );
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let killed = Instant::now();
+    emu.0.kill().expect("kill the emulator");
+    let _ = emu.0.wait();
+    let o = run.wait(Duration::from_secs(10));
+    assert!(
+        killed.elapsed() < Duration::from_secs(2),
+        "took {:?}",
+        killed.elapsed()
+    );
+    o.expect(3, "device_error");
+    let msg = o.error_line();
+    assert!(
+        msg.contains(&path) && msg.contains("Disconnected") && msg.contains("unplugged"),
+        "{msg}"
+    );
+    assert_log_complete(&o, &log, Last::ReadFailed);
 }
 
 #[test]

@@ -414,3 +414,13 @@ pub fn sim_plant(edit: impl FnOnce(&mut hapbrake_sim::SimParams)) -> Box<dyn Pla
         hapbrake_sim::Simulator::new(hapbrake_sim::DeviceModel::paper(), p, &env, 0.001).unwrap();
     Box::new(SimPlant::new(sim))
 }
+
+/// A child process killed (and reaped) when dropped.
+pub struct KillOnDrop(pub Child);
+
+impl Drop for KillOnDrop {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
