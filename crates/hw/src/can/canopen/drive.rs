@@ -55,6 +55,7 @@ pub struct DriveSession {
     last_heartbeat_us: Option<u32>,
     fault: Option<Emcy>,
     silent: bool,
+    tpdo2_enabled: bool,
 }
 
 const ABORT_NO_OBJECT: u32 = 0x0602_0000;
@@ -79,6 +80,7 @@ impl DriveSession {
             last_heartbeat_us: None,
             fault: None,
             silent: false,
+            tpdo2_enabled: true,
         }
     }
 
@@ -215,13 +217,15 @@ impl DriveSession {
             },
             out,
         );
-        self.send(
-            Message::Tpdo2 {
-                node,
-                velocity: self.velocity,
-            },
-            out,
-        );
+        if self.tpdo2_enabled {
+            self.send(
+                Message::Tpdo2 {
+                    node,
+                    velocity: self.velocity,
+                },
+                out,
+            );
+        }
     }
 
     /// Heartbeat producer: send one if its period elapsed at `now_us`.
@@ -387,6 +391,11 @@ impl DriveSession {
                     }
                     (OD_TARGET_TORQUE, 0) => {
                         self.target = v as u16 as i16;
+                        Ok(())
+                    }
+                    (0x1801, 1) => {
+                        // TPDO2 COB-ID: bit 31 = PDO not valid
+                        self.tpdo2_enabled = v & 0x8000_0000 == 0;
                         Ok(())
                     }
                     (0x1400..=0x1BFF, _) => Ok(()), // PDO parameters: fixed mapping, accepted

@@ -57,6 +57,11 @@ pub struct CanopenConfig {
     pub mode: i8,
     /// Write the PDO mapping at configure (turn off for drives with a fixed mapping).
     pub map_pdos: bool,
+    /// Use TPDO2 (velocity actual value 0x606C). Off: TPDO2 is disabled at configure and
+    /// the velocity is the position difference over the host time between SYNCs, which
+    /// cuts the bus load of two drives at 1 Mbit/s, 1 kHz from 66.5 % to 47.5 % (and
+    /// loses the frozen-encoder check, which compares position with velocity).
+    pub velocity_pdo: bool,
     /// Time allowed for `activate()` to reach Operation enabled.
     pub activate_timeout: Duration,
     /// Ticks with a frozen position while the velocity says it moves before a `Sensor`
@@ -76,6 +81,7 @@ impl Default for CanopenConfig {
             encoder: EncoderResolution::Cia402,
             mode: MODE_CST,
             map_pdos: true,
+            velocity_pdo: true,
             activate_timeout: Duration::from_millis(500),
             max_stale_ticks: 3,
         }
@@ -232,8 +238,15 @@ impl DeviceError for CanopenDeviceError {
 }
 
 /// The SDO writes that set hapbrake's PDO mapping on `node`: (index, sub, value, bytes).
-pub fn pdo_mapping_writes(node: u8) -> Vec<(u16, u8, u32, u8)> {
+/// Without `velocity_pdo`, TPDO2 is left disabled (COB-ID bit 31 set).
+pub fn pdo_mapping_writes(node: u8, velocity_pdo: bool) -> Vec<(u16, u8, u32, u8)> {
     let n = u32::from(node);
+    if !velocity_pdo {
+        let mut w = pdo_mapping_writes(node, true);
+        w.truncate(w.len() - 6);
+        w.push((0x1801, 1, 0x8000_0280 + n, 4)); // TPDO2 not valid
+        return w;
+    }
     vec![
         // RPDO1: controlword + target torque, synchronous
         (0x1400, 1, 0x8000_0200 + n, 4),
@@ -298,6 +311,7 @@ pub struct CanopenDevice<B: CanBus> {
     target: [i16; 2],
     epoch: Instant,
     last_sync: Option<Instant>,
+    prev_read_sync: Option<Instant>,
     info: Option<DeviceInfo>,
     /// Frames that were not valid CANopen (counted, skipped).
     pub bad_frames: u64,
@@ -326,6 +340,7 @@ impl<B: CanBus> CanopenDevice<B> {
             target: [0, 0],
             epoch: Instant::now(),
             last_sync: None,
+            prev_read_sync: None,
             info: None,
             bad_frames: 0,
         }
@@ -343,7 +358,7 @@ impl<B: CanBus> CanopenDevice<B> {
 
     /// The worst-case bus load of one cycle at the configured bit rate and `rate_hz`.
     pub fn bus_load(&self, rate_hz: f64) -> crate::can::BusLoad {
-        crate::can::canopen_cycle_load(2, self.cfg.bitrate, rate_hz, true)
+        crate::can::canopen_cycle_load(2, self.cfg.bitrate, rate_hz, self.cfg.velocity_pdo)
     }
 
     /// Last statusword state of each drive.
@@ -542,7 +557,7 @@ impl<B: CanBus> CanopenDevice<B> {
         let hb = self.cfg.heartbeat_producer_ms;
         self.sdo_write(node, OD_HEARTBEAT_TIME, 0, u32::from(hb), 2)?;
         if self.cfg.map_pdos {
-            for (index, sub, value, len) in pdo_mapping_writes(node) {
+            for (index, sub, value, len) in pdo_mapping_writes(node, self.cfg.velocity_pdo) {
                 self.sdo_write(node, index, sub, value, len)?;
             }
         }
@@ -575,7 +590,12 @@ impl<B: CanBus> CanopenDevice<B> {
     fn await_pdos(&mut self) -> Result<(), CanopenDeviceError> {
         let deadline = Instant::now() + self.cfg.pdo_timeout;
         loop {
-            if self.nodes.iter().all(|n| n.got_tpdo1 && n.got_tpdo2) {
+            let need_v = self.cfg.velocity_pdo;
+            if self
+                .nodes
+                .iter()
+                .all(|n| n.got_tpdo1 && (n.got_tpdo2 || !need_v))
+            {
                 self.sync_outstanding = false;
                 return Ok(());
             }
@@ -588,7 +608,7 @@ impl<B: CanBus> CanopenDevice<B> {
                     .flat_map(|n| {
                         [
                             (!n.got_tpdo1).then(|| format!("TPDO1 of node {}", n.id)),
-                            (!n.got_tpdo2).then(|| format!("TPDO2 of node {}", n.id)),
+                            (!n.got_tpdo2 && need_v).then(|| format!("TPDO2 of node {}", n.id)),
                         ]
                     })
                     .flatten()
@@ -754,6 +774,7 @@ impl<B: CanBus> Device for CanopenDevice<B> {
             n.prev_position = None;
             n.frozen_ticks = 0;
         }
+        self.prev_read_sync = None;
         self.check_health()
     }
 
@@ -772,15 +793,31 @@ impl<B: CanBus> Device for CanopenDevice<B> {
         self.await_pdos()?;
         self.check_health()?;
         let now = self.last_sync.unwrap_or(self.epoch);
+        let dt = self
+            .prev_read_sync
+            .map(|p| now.saturating_duration_since(p).as_secs_f64());
+        self.prev_read_sync = Some(now);
         let mut q = [0f32; 2];
         let mut qdot = [0f32; 2];
         for (i, n) in self.nodes.iter_mut().enumerate() {
             let scale = std::f64::consts::TAU / f64::from(n.increments_per_rev.max(1));
             q[i] = (f64::from(n.position) * scale) as f32;
+            if !self.cfg.velocity_pdo {
+                // velocity by differencing at the SYNC instants (the drives sample there)
+                n.velocity = match (n.prev_position, dt) {
+                    (Some(p), Some(dt)) if dt > 0.0 => {
+                        (f64::from(n.position.wrapping_sub(p)) / dt).round() as i32
+                    }
+                    _ => 0,
+                };
+            }
             qdot[i] = (f64::from(n.velocity) * scale) as f32;
             // stale encoder: the position does not move although the velocity says it
             // moves by more than 2 increments per 1 ms tick
-            if n.prev_position == Some(n.position) && n.velocity.unsigned_abs() > 2000 {
+            if self.cfg.velocity_pdo
+                && n.prev_position == Some(n.position)
+                && n.velocity.unsigned_abs() > 2000
+            {
                 n.frozen_ticks += 1;
                 if n.frozen_ticks >= self.cfg.max_stale_ticks {
                     return Err(CanopenDeviceError::Stale {

@@ -490,6 +490,34 @@ mod master_tests {
     }
 
     #[test]
+    fn without_tpdo2_velocity_is_differenced_and_the_load_drops() {
+        let mut dev = CanopenDevice::new(
+            bus(),
+            CanopenConfig {
+                velocity_pdo: false,
+                ..cfg()
+            },
+        );
+        assert_eq!(dev.bus_load(1000.0).bits, 475);
+        dev.configure().unwrap();
+        dev.activate().unwrap();
+        let mut last = None;
+        for _ in 0..20 {
+            last = Some(dev.read().unwrap());
+            dev.write(&BrakeCommand::RELEASE).unwrap();
+            // the drives answer the SYNC with TPDO1 only
+            let ids: Vec<u32> = dev.bus().rx.iter().map(|f| f.id()).collect();
+            assert!(ids.contains(&0x181) && ids.contains(&0x182), "{ids:X?}");
+            assert!(!ids.iter().any(|id| id & 0x780 == 0x280), "{ids:X?}");
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        let s = last.unwrap();
+        // 10 increments per SYNC, ≥ 1 ms apart on the host clock
+        assert!(s.qdot.x > 0.0, "{:?}", s.qdot);
+        assert!(s.qdot.x < 10.0 * std::f32::consts::TAU / 4096.0 / 0.9e-3);
+    }
+
+    #[test]
     fn wrong_profile_is_incompatible() {
         struct NotADrive;
         impl CanBus for NotADrive {
