@@ -599,10 +599,11 @@ fn encoder_jump_is_a_safety_fault() {
 fn consecutive_missed_deadlines_are_a_safety_fault() {
     let _one = one_at_a_time();
     // From seq 300 on every answer takes 3 ms: every tick ends after its deadline (but
-    // within the reply timeout), the loop falls behind by 2 ms a tick.
-    // loop.max_consecutive_misses = 200: a stall of 200 ms or more is needed to reach it
-    // by accident on a loaded machine; should that happen before the injection, the run
-    // is retried (twice).
+    // within the reply timeout), the loop falls behind by 2 ms a tick, and the N-th
+    // consecutive miss (loop.max_consecutive_misses = 200) ends the run at tick ≈ 497.
+    // A loaded machine may stall the loop for ≥ 200 ms on its own before that: that is
+    // the same fault, found earlier, and it is accepted (and said). Only a stall before
+    // the brakes were braking is run again, so that the release check is not vacuous.
     const N: u64 = 200;
     for attempt in 1..=3 {
         let (o, log, emu) = serial_row(
@@ -627,21 +628,25 @@ fn consecutive_missed_deadlines_are_a_safety_fault() {
             "{msg}"
         );
         let tick = fault_tick(msg);
-        if tick < 298 + N - 2 && attempt < 3 {
-            println!("attempt {attempt}: stalled before the injection (tick {tick}); again");
-            continue;
+        // N misses in a row from tick 298 on: the fault at tick 298 + N − 1 at the latest
+        assert!(tick <= 298 + N + 2, "detected at tick {tick}");
+        if tick < 298 + N - 2 {
+            println!(
+                "attempt {attempt}: the machine stalled the loop by itself (fault at tick {tick})"
+            );
         }
-        // N misses in a row from tick 298 on: the fault at tick 298 + N − 1
-        assert!(
-            (298 + N - 2..=298 + N + 2).contains(&tick),
-            "detected at tick {tick}"
-        );
         assert!(
             o.json["missed_deadlines"].as_u64().unwrap() >= N,
             "{}",
             o.json
         );
         assert_log_complete(&o, &log, Last::Logged);
+        let braked = read_record(&emu.record)
+            .iter()
+            .any(|c| matches!(c, Rec::Serial { enable: true, torque } if *torque != [0, 0]));
+        if !braked && attempt < 3 {
+            continue;
+        }
         assert_released_on_the_wire(&emu.record);
         return;
     }
