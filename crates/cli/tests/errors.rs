@@ -133,8 +133,9 @@ fn no_permission_on_the_device() {
         sim_plant(|_| {}),
         Box::new(|_, _| Act::Pass),
     );
-    // the device belongs to root and only root may open it
-    std::fs::set_permissions(&emu.path, std::fs::Permissions::from_mode(0o600)).unwrap();
+    // nobody may open the device (mode 000): as root, run the binary as `nobody`; as any
+    // other user, the owner has no permission either
+    std::fs::set_permissions(&emu.path, std::fs::Permissions::from_mode(0o000)).unwrap();
     let mut cmd = hapbrake(&[
         "run",
         "--json",
