@@ -3,15 +3,15 @@
 //! Target `thumbv7em-none-eabihf` (hardware single-precision FPU), board ARM MPS2-AN386
 //! as modelled by `qemu-system-arm -machine mps2-an386 -cpu cortex-m4`. It runs the
 //! basic, indirect and direct controllers of the paper's experiment (and the indirect one
-//! with the simulator's tuned deadband and ΔE_nd) on the synthesised
-//! sensor data of [`scenario`] (the same module the host check and the benchmarks use),
+//! with the simulator's tuned deadband and ΔE_nd) on the synthesised sensor data of
+//! [`scenario`] (the same module the host check and the benchmarks use),
 //! prints the results over semihosting and exits through semihosting with status 0
 //! (1 on a panic or a hard fault).
 //!
 //! Output (one line each, see `scenario::write_record`):
 //! - `I controller_bytes=N sensors_bytes=N tick_output_bytes=N`: RAM of the core's state;
-//! - `T <kind> <tick> region=.. tau1=<hex>/<dec> ...`: every 50th tick and the last;
-//! - `D <kind> ticks=N digest=<hex>`: FNV-1a over the bits of every tick's outputs;
+//! - `T <run> <tick> region=.. tau1=<hex>/<dec> ...`: every 50th tick and the last;
+//! - `D <run> ticks=N digest=<hex> ...`: FNV-1a over the bits of every tick's outputs;
 //! - `S step_stack_bytes=N`: stack high-water mark of one `Controller::step`, measured by
 //!   painting the stack below the caller and finding the deepest overwritten word;
 //! - `C calibration ...` and `C step kind=.. steps=N systicks_total=N systicks_max=N`:
@@ -19,8 +19,9 @@
 //!   so with the NOP calibration they give instructions per step (not cycles);
 //! - `E ok`.
 //!
-//! `unsafe` here is limited to reading the stack pointer's neighbourhood for the stack
-//! measurement; the control code itself (hapbrake-core) forbids `unsafe`.
+//! `unsafe` here is limited to the stack measurement (volatile writes and reads below the
+//! stack pointer) and the NOP block of the calibration; the control code itself
+//! (hapbrake-core) forbids `unsafe`.
 
 #![no_std]
 #![no_main]
