@@ -13,6 +13,8 @@
 //!   sign is flagged (and, in Release mode, released and latched at the first such tick);
 //! - `guard_fires_for_a_controller_that_ignores_the_passive_constraint`: τ = Jᵀ F_d, what
 //!   a motor would be asked for, is flagged;
+//! - `scenario_runner_reports_the_guard`: `hapbrake_sim::Scenario::guard`, the same guard in
+//!   the simulator's runner;
 //! - `guard_energy_bound_separates_basic_from_indirect`, `guard_energy_bound_fires_when_energy_is_injected`:
 //!   where the energy bound holds for indirect control (VE ≥ 100 Hz, |ΔE_nd| ≤ 10⁻⁴ J),
 //!   the basic interface breaks it, and a Release guard releases and latches.
@@ -314,4 +316,36 @@ fn guard_energy_bound_fires_when_energy_is_injected() {
         r.tripped
     );
     assert_eq!(r.braking_after_trip, 0);
+}
+
+/// The simulator's scenario runner carries the guard too (`Scenario::guard`, set by
+/// `hapbrake sim` from `loop.passivity_guard`): its counts land in the metrics, and the
+/// guard judges with the controller's deadband whatever its own config says.
+#[test]
+fn scenario_runner_reports_the_guard() {
+    let with_guard = |kind| {
+        let mut s = Scenario::preset(ScenarioName::WallFollowing, kind, 100.0).unwrap();
+        s.duration_s = 4.0;
+        s.sim.hand.tangential_speed_m_s = 0.05;
+        s.guard = Some(GuardConfig {
+            power_tolerance: 1e-6,
+            energy_n_floor: INDIRECT_FLOOR,
+            // deliberately not the controller's: the runner uses the controller's
+            deadband: Vec2::ZERO,
+            action: GuardAction::Release,
+        });
+        s.run_metrics().unwrap()
+    };
+    let basic = with_guard(ControllerKind::Basic);
+    let g = basic.guard.expect("guard metrics");
+    assert!(g.tripped && g.energy_bound_ticks > 0, "{g:?}");
+    assert_eq!(g.positive_work_ticks, 0, "{g:?}");
+    let indirect = with_guard(ControllerKind::Indirect);
+    let g = indirect.guard.expect("guard metrics");
+    assert!(!g.tripped, "{g:?}, min E_n {}", indirect.min_energy_n);
+    assert_eq!((g.positive_work_ticks, g.energy_bound_ticks), (0, 0));
+    let mut plain =
+        Scenario::preset(ScenarioName::WallFollowing, ControllerKind::Basic, 100.0).unwrap();
+    plain.duration_s = 1.0;
+    assert!(plain.run_metrics().unwrap().guard.is_none());
 }

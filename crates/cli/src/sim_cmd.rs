@@ -113,6 +113,7 @@ pub fn build_scenario(
         sim: cfg.sim.clone(),
         duration_s: 10.0,
         sdof: Default::default(),
+        guard: cfg.guard_config(),
     };
     s.apply_preset();
     if !user_chose("controller.delta_e_nd", config_path, sets) {

@@ -26,6 +26,7 @@ use std::time::Instant;
 
 use glam::DVec2;
 use hapbrake_core::fme::{saturate, Region};
+use hapbrake_core::guard::{GuardConfig, PassivityGuard};
 use hapbrake_core::sdof::Sdof;
 use hapbrake_core::{
     AnyEnvironment, CircleWall, Controller, ControllerConfig, ControllerKind, PlaneWall, Vec2,
@@ -137,6 +138,12 @@ pub struct Scenario {
     pub duration_s: f64,
     /// The SDOF scenario's parameters (unused by the others).
     pub sdof: SdofParams,
+    /// The passivity guard (`hapbrake_core::guard`), if any: it checks every tick's
+    /// command after the controller, as the real-time loop does (with the controller's
+    /// velocity deadband, whatever `deadband` says), and its counts are in
+    /// [`Metrics::guard`]. In `Release` mode a violation releases the brakes for the rest
+    /// of the run. Not used by `sdof-spring`.
+    pub guard: Option<GuardConfig>,
 }
 
 /// The VE divider for a VE rate at a control period, or an error naming the rate.
@@ -171,6 +178,7 @@ impl Scenario {
             sim: SimParams::default(),
             duration_s: 10.0,
             sdof: SdofParams::default(),
+            guard: None,
         };
         s.apply_preset();
         s.apply_tuned_controller();
@@ -316,11 +324,21 @@ impl Scenario {
         };
         let ticks = (self.duration_s / period).round() as u64;
         let mut acc = Acc::new(self, path_start, path_len, t_end);
+        // the guard judges the shafts the controller sees slipping: its deadband
+        let mut guard = self.guard.map(|g| {
+            PassivityGuard::new(GuardConfig {
+                deadband: self.controller.velocity_deadband,
+                ..g
+            })
+        });
         let mut sensors = sim.sensors();
         for k in 0..ticks {
             let t = k as f64 * period;
             let meas = sensors;
-            let out = ctrl.step(&meas);
+            let mut out = ctrl.step(&meas);
+            if let Some(g) = guard.as_mut() {
+                g.check(&mut out, meas.qdot);
+            }
             let before = *sim.truth();
             sensors = sim.step(&out.command)?;
             let after = sim.truth();
@@ -383,13 +401,15 @@ impl Scenario {
             sink(&r);
         }
         let truth = sim.truth();
-        Ok(acc.finish(
+        let mut m = acc.finish(
             truth.brake_work_j,
             truth.brake_positive_work_j,
             truth.hand_work_j,
             truth.inexact_steps,
             start.elapsed().as_secs_f64(),
-        ))
+        );
+        m.guard = guard.as_ref().map(GuardMetrics::of);
+        Ok(m)
     }
 
     fn run_sdof(&self, mut sink: impl FnMut(&Record)) -> Result<Metrics, SimError> {
@@ -665,6 +685,33 @@ pub struct Metrics {
     pub inexact_steps: u64,
     /// Wall-clock time of the run, s.
     pub wall_time_s: f64,
+    /// What the passivity guard saw, when the scenario has one.
+    pub guard: Option<GuardMetrics>,
+}
+
+/// The passivity guard's counts over a run ([`Scenario::guard`]).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct GuardMetrics {
+    /// Ticks on which a slipping brake was commanded to do positive work.
+    pub positive_work_ticks: u64,
+    /// Ticks on which E_n was below the guard's floor.
+    pub energy_bound_ticks: u64,
+    /// The largest commanded brake power on a slipping shaft, W (`None`: none slipped).
+    pub max_power_w: Option<f64>,
+    /// A `Release` guard tripped (the brakes stayed released from then on).
+    pub tripped: bool,
+}
+
+impl GuardMetrics {
+    fn of(g: &PassivityGuard) -> GuardMetrics {
+        let s = g.stats();
+        GuardMetrics {
+            positive_work_ticks: s.positive_work_ticks,
+            energy_bound_ticks: s.energy_bound_ticks,
+            max_power_w: s.max_power.is_finite().then_some(f64::from(s.max_power)),
+            tripped: g.tripped().is_some(),
+        }
+    }
 }
 
 impl Metrics {
@@ -705,6 +752,7 @@ impl Metrics {
             faults: 0,
             inexact_steps: 0,
             wall_time_s: 0.0,
+            guard: None,
         }
     }
 }
