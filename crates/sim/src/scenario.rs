@@ -685,7 +685,9 @@ pub struct Metrics {
     pub inexact_steps: u64,
     /// Wall-clock time of the run, s.
     pub wall_time_s: f64,
-    /// What the passivity guard saw, when the scenario has one.
+    /// What the passivity guard saw, when the scenario has one (`passivity` in the JSON,
+    /// as in `hapbrake run --json`).
+    #[serde(rename = "passivity")]
     pub guard: Option<GuardMetrics>,
 }
 
@@ -697,6 +699,7 @@ pub struct GuardMetrics {
     /// Ticks on which E_n was below the guard's floor.
     pub energy_bound_ticks: u64,
     /// The largest commanded brake power on a slipping shaft, W (`None`: none slipped).
+    #[serde(rename = "max_brake_power_w")]
     pub max_power_w: Option<f64>,
     /// A `Release` guard tripped (the brakes stayed released from then on).
     pub tripped: bool,
