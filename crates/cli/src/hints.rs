@@ -84,10 +84,26 @@ pub fn device_open(backend_kind: &str, target: &str, e: &(dyn Error + 'static)) 
 }
 
 /// `; <what to do>` after a device error of category `kind` during a run on a backend of
-/// kind `backend_kind` (`serial`, `can`, `slcan`, `sim`), or an empty string.
-pub fn device_fault(backend_kind: &str, kind: hapbrake_core::ErrorKind) -> String {
+/// kind `backend_kind` (`serial`, `can`, `slcan`, `sim`) on `target` (the path or the
+/// interface), or an empty string. `text` is
+/// the error's message: the SocketCAN errors that have their own remedy are recognised
+/// in it (the interface is down; no node acknowledges the frames).
+pub fn device_fault(
+    backend_kind: &str,
+    target: &str,
+    kind: hapbrake_core::ErrorKind,
+    text: &str,
+) -> String {
     use hapbrake_core::ErrorKind as K;
     let can = backend_kind == "can" || backend_kind == "slcan";
+    if backend_kind == "can" && text.contains("Network is down") {
+        return format!(
+            "; the interface is down: `ip link set {target} up type can bitrate 1000000`"
+        );
+    }
+    if backend_kind == "can" && text.contains("No buffer space available") {
+        return "; the bus does not take the frames (no node acknowledges): check the drives' power, the bus termination and the bit rate".to_string();
+    }
     let hint = match kind {
         K::Timeout if can => "check the bus wiring and termination, the drives' power and canopen.nodes, or raise canopen.pdo_timeout_ms",
         K::Timeout => "check the cable, the board's power and serial.baud_rate, or raise serial.reply_timeout_ms",
@@ -239,5 +255,25 @@ mod tests {
         assert!(device_open("can", "can0", &e).contains("slcan:"));
         let e = std::io::Error::from_raw_os_error(5);
         assert_eq!(device_open("serial", "/dev/x", &e), "");
+        use hapbrake_core::ErrorKind as K;
+        assert!(device_fault(
+            "can",
+            "can0",
+            K::Other,
+            "SocketCAN I/O (sending): Network is down (os error 100)"
+        )
+        .contains("ip link set can0 up"));
+        assert!(device_fault(
+            "can",
+            "can0",
+            K::Other,
+            "No buffer space available (os error 105)"
+        )
+        .contains("termination"));
+        assert!(
+            device_fault("serial", "/dev/x", K::Timeout, "").contains("serial.reply_timeout_ms")
+        );
+        assert!(device_fault("slcan", "/dev/x", K::Timeout, "").contains("canopen.pdo_timeout_ms"));
+        assert_eq!(device_fault("sim", "", K::Timeout, ""), "");
     }
 }

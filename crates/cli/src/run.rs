@@ -383,7 +383,11 @@ fn outcome_message<E: Display>(r: &SessionReport<E>, args: &RunArgs) -> (ExitCod
             };
             let hint = match f {
                 rt::Fault::Device { kind, .. } => {
-                    crate::hints::device_fault(args.backend.kind(), kind)
+                    let target = match &args.backend {
+                        Backend::Serial(t) | Backend::Can(t) | Backend::Slcan(t) => t.as_str(),
+                        Backend::Sim => "",
+                    };
+                    crate::hints::device_fault(args.backend.kind(), target, kind, &what)
                 }
                 _ => String::new(),
             };

@@ -34,7 +34,8 @@
 //! - the board reports a fault → `board_fault_is_a_device_error`
 //! - CANopen: EMCY → `canopen_emcy_is_a_device_error`; leaves Operation enabled →
 //!   `canopen_drive_leaving_operation_enabled_is_a_device_error`; heartbeat stops →
-//!   `canopen_heartbeat_loss_is_a_device_error`; node silent → `canopen_silent_node_is_a_device_error`
+//!   `canopen_heartbeat_loss_is_a_device_error`; node silent → `canopen_silent_node_is_a_device_error`;
+//!   stale encoder → `canopen_stale_encoder_is_a_device_error`
 //! - SocketCAN → `socketcan_rows_need_vcan` (skips, saying why, without `vcan0`)
 //! - N consecutive missed deadlines → `consecutive_missed_deadlines_are_a_safety_fault`
 //! - SIGINT, SIGTERM → `sigint_releases_and_exits_5`, `sigterm_releases_and_exits_5`
@@ -944,7 +945,17 @@ fn leaving_the_workspace_is_a_safety_fault() {
 // CANopen over SLCAN.
 
 fn slcan_row(name: &str, faults: Faults, tamper: Tamper, sets: &[&str]) -> (Outcome, PathBuf, Emu) {
-    let emu = Emu::start(name, Protocol::Slcan, faults, sim_plant(|_| {}), tamper);
+    slcan_row_with(name, faults, sim_plant(|_| {}), tamper, sets)
+}
+
+fn slcan_row_with(
+    name: &str,
+    faults: Faults,
+    plant: Box<dyn Plant>,
+    tamper: Tamper,
+    sets: &[&str],
+) -> (Outcome, PathBuf, Emu) {
+    let emu = Emu::start(name, Protocol::Slcan, faults, plant, tamper);
     let log = tmp(&format!("{name}.csv"));
     let mut cmd = run_cmd(&emu.backend(Protocol::Slcan), &log, 10.0);
     cmd.args(["--set", PDO_TIMEOUT]);
@@ -1071,6 +1082,75 @@ fn canopen_heartbeat_loss_is_a_device_error() {
         "{msg}"
     );
     assert_log_complete(&o, &log, Last::ReadFailed);
+    assert_released_on_the_wire(&emu.record);
+}
+
+#[test]
+fn canopen_stale_encoder_is_a_device_error() {
+    let _one = one_at_a_time();
+    // From SYNC 300 the drives' positions freeze while their velocities go on. The master
+    // judges only a shaft whose velocity says it moves (> 2000 inc/s ≈ 0.77 rad/s): the
+    // hand slides along the wall at 0.1 m/s so that shaft 1 does.
+    let (o, log, emu) = slcan_row_with(
+        "can-stale",
+        Faults {
+            stale_encoder_after: Some(300),
+            ..Faults::default()
+        },
+        sim_plant(|p| p.hand.tangential_speed_m_s = 0.1),
+        pass(),
+        &[TOLERANT],
+    );
+    o.expect(3, "device_error");
+    let msg = o.error_line();
+    assert!(
+        msg.contains("stale encoder") && msg.contains("position frozen"),
+        "{msg}"
+    );
+    assert!(msg.contains("check the encoder"), "what to do: {msg}");
+    let tick = fault_tick(msg);
+    assert_log_complete(&o, &log, Last::ReadFailed);
+    // Frozen from the feedback of SYNC 301 (read at tick 300). The master judges a shaft
+    // only while its velocity PDO says > 2000 inc/s (0.767 rad/s), and faults on the 3rd
+    // such tick in a row. The logged qdot is the velocity PDO (it goes on while the
+    // position is frozen), and the faulting tick has no row: so no shaft may have 3
+    // judged ticks in a row before the fault, and the faulting node 2 before it.
+    let text = std::fs::read_to_string(&log).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |n: &str| header.iter().position(|h| *h == n).unwrap();
+    let cols = [col("qdot1"), col("qdot2")];
+    // strictly more than 2000 inc/s (the PDO velocities here come in steps of 1000)
+    let limit = 2500.0 * std::f64::consts::TAU / 16384.0;
+    let mut run = [0u32; 2];
+    for (i, l) in lines.enumerate() {
+        let f: Vec<f64> = l.split(',').map(|x| x.parse().unwrap_or(0.0)).collect();
+        let t = i as u64 + 1;
+        for j in 0..2 {
+            run[j] = if t >= 300 && f[cols[j]].abs() > limit {
+                run[j] + 1
+            } else {
+                0
+            };
+            assert!(
+                run[j] < 3,
+                "missed: shaft {} judged stale at tick {t}",
+                j + 1
+            );
+        }
+    }
+    let node: usize = msg
+        .split("node ")
+        .nth(1)
+        .and_then(|r| r.split(':').next())
+        .and_then(|n| n.parse().ok())
+        .expect("node in the message");
+    assert_eq!(
+        run[node - 1],
+        2,
+        "the fault came on the 3rd judged tick of node {node}"
+    );
+    assert!(tick >= 300, "detected at tick {tick}");
     assert_released_on_the_wire(&emu.record);
 }
 
