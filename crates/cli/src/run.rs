@@ -394,7 +394,16 @@ fn outcome_message<E: Display>(r: &SessionReport<E>, args: &RunArgs) -> (ExitCod
             Some(format!("{what}{released}{hint}"))
         }
     };
+    // After a disconnect, the deactivate's failure to reach the device says nothing new.
+    let gone = matches!(
+        r.reason,
+        ExitReason::Fault(rt::Fault::Device {
+            kind: hapbrake_core::ErrorKind::Disconnected,
+            ..
+        })
+    );
     let msg = match (&r.deactivate_error, msg) {
+        (Some(_), Some(m)) if gone => Some(m),
         (Some(e), Some(m)) => Some(format!("{m}; deactivate also failed: {e}")),
         (Some(e), None) => Some(format!("{}: deactivate failed: {e}", args.backend)),
         (None, m) => m,

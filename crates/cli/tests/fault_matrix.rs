@@ -283,6 +283,7 @@ fn disconnect_mid_run_is_a_device_error() {
         msg.contains("Disconnected") && msg.contains("unplugged"),
         "names the cause and what to do: {msg}"
     );
+    assert!(!msg.contains("deactivate also failed"), "no noise: {msg}");
     let elapsed = o.json["elapsed_s"].as_f64().unwrap();
     assert!(
         elapsed < 0.398 + 0.2,
