@@ -67,6 +67,7 @@ impl Emu {
 fn cfg() -> CanopenConfig {
     CanopenConfig {
         pdo_timeout: Duration::from_millis(30),
+        sync_retries: 0,
         sdo_timeout: Duration::from_millis(200),
         heartbeat_timeout: Duration::from_millis(500),
         ..CanopenConfig::default()
@@ -284,6 +285,37 @@ fn fault_dropped_pdos_are_a_timeout() {
     assert_eq!(err.kind(), ErrorKind::Timeout, "{err}");
     assert!(tick <= 40, "detected at tick {tick}");
     assert_released(&report);
+}
+
+#[test]
+fn fault_lost_and_corrupted_pdos_are_recovered_by_a_repeated_sync() {
+    let emu = start(
+        Faults {
+            drop_every: 37,
+            corrupt_every: 41,
+            ..Faults::default()
+        },
+        Box::new(IntegratorPlant::default()),
+    );
+    let bus = SlcanBus::open(&emu.path, 1_000_000).expect("SLCAN adapter");
+    let mut dev = CanopenDevice::new(
+        bus,
+        CanopenConfig {
+            sync_retries: 1,
+            ..cfg()
+        },
+    );
+    dev.configure().unwrap();
+    dev.activate().unwrap();
+    for tick in 0..300 {
+        if let Err(e) = dev.read() {
+            panic!("tick {tick}: {e}");
+        }
+        dev.write(&BrakeCommand::new(Vec2::ZERO)).unwrap();
+    }
+    assert!(dev.sync_retries_used >= 7, "{}", dev.sync_retries_used);
+    dev.deactivate().unwrap();
+    assert_released(&emu.finish());
 }
 
 #[test]

@@ -47,6 +47,9 @@ pub struct CanopenConfig {
     pub sdo_timeout: Duration,
     /// How long `read()` waits for the PDOs of one SYNC.
     pub pdo_timeout: Duration,
+    /// How many times `read()` repeats the cycle (RPDOs + SYNC) when the PDOs of a SYNC
+    /// did not all come in time, before it reports a timeout.
+    pub sync_retries: u32,
     /// Heartbeat producer time written to the drives (0x1017), ms.
     pub heartbeat_producer_ms: u16,
     /// Heartbeat consumer timeout: a drive silent for longer is an error.
@@ -76,6 +79,7 @@ impl Default for CanopenConfig {
             bitrate: 1_000_000,
             sdo_timeout: Duration::from_millis(50),
             pdo_timeout: Duration::from_millis(3),
+            sync_retries: 1,
             heartbeat_producer_ms: 50,
             heartbeat_timeout: Duration::from_millis(200),
             encoder: EncoderResolution::Cia402,
@@ -315,6 +319,8 @@ pub struct CanopenDevice<B: CanBus> {
     info: Option<DeviceInfo>,
     /// Frames that were not valid CANopen (counted, skipped).
     pub bad_frames: u64,
+    /// Cycles repeated because their PDOs were late or lost.
+    pub sync_retries_used: u64,
 }
 
 impl<B: CanBus> CanopenDevice<B> {
@@ -343,6 +349,7 @@ impl<B: CanBus> CanopenDevice<B> {
             prev_read_sync: None,
             info: None,
             bad_frames: 0,
+            sync_retries_used: 0,
         }
     }
 
@@ -790,7 +797,19 @@ impl<B: CanBus> Device for CanopenDevice<B> {
             };
             self.send_cycle([cw, cw])?;
         }
-        self.await_pdos()?;
+        let mut attempt = 0;
+        loop {
+            match self.await_pdos() {
+                Ok(()) => break,
+                Err(e) if attempt >= self.cfg.sync_retries => return Err(e),
+                Err(_) => {
+                    attempt += 1;
+                    self.sync_retries_used += 1;
+                    let cws = [self.nodes[0].last_cw, self.nodes[1].last_cw];
+                    self.send_cycle(cws)?;
+                }
+            }
+        }
         self.check_health()?;
         let now = self.last_sync.unwrap_or(self.epoch);
         let dt = self

@@ -382,6 +382,7 @@ mod master_tests {
 
     fn cfg() -> CanopenConfig {
         CanopenConfig {
+            sync_retries: 0,
             heartbeat_producer_ms: 0,
             ..CanopenConfig::default()
         }
