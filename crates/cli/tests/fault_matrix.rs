@@ -42,7 +42,8 @@
 //! - the host dies (SIGKILL) → `host_killed_the_board_watchdog_releases`
 //! - the passivity guard in release mode → `passivity_guard_release_is_a_safety_fault`
 //! - a full disk for the log → `full_disk_for_the_log_is_reported`
-//! - a singular arm configuration → `singular_configuration_is_a_safety_fault`
+//! - a singular arm configuration → `singular_configuration_is_a_safety_fault`,
+//!   `singular_configuration_on_the_sim_backend_via_set`
 //! - leaving the workspace → `leaving_the_workspace_is_a_safety_fault`
 //!
 //! The rows run one at a time (a lock), each bounded by a timeout that kills the child, so
@@ -915,6 +916,29 @@ fn singular_configuration_is_a_safety_fault() {
     let rows = assert_log_complete(&o, &log, Last::Logged);
     assert_eq!(rows.last().unwrap().tau, [0.0, 0.0]);
     assert_released_on_the_wire(&emu.record);
+}
+
+/// The same on the simulated device, the configuration put there with `--set` only.
+#[test]
+fn singular_configuration_on_the_sim_backend_via_set() {
+    let _one = one_at_a_time();
+    let log = tmp("singular-sim.csv");
+    let mut cmd = run_cmd("sim", &log, 5.0);
+    for s in [
+        TOLERANT,
+        "sim.hand.path_start_m=0.2",
+        "sim.hand.tangential_speed_m_s=0.1",
+        "sim.hand.path_length_m=0.1",
+    ] {
+        cmd.args(["--set", s]);
+    }
+    let o = Bounded::spawn(cmd, "singular-sim").wait(Duration::from_secs(20));
+    o.expect(4, "singular_configuration");
+    let msg = o.error_line();
+    assert!(msg.starts_with("sim: singular configuration"), "{msg}");
+    assert!(o.ticks() < 5000, "{}", o.ticks());
+    let rows = assert_log_complete(&o, &log, Last::Logged);
+    assert_eq!(rows.last().unwrap().tau, [0.0, 0.0]);
 }
 
 #[test]
