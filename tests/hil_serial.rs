@@ -68,9 +68,11 @@ impl Emu {
     }
 }
 
+/// Generous timeouts: a loaded CI machine must not turn scheduling delays into errors
+/// (the fault tests then detect within one timeout, 150 ms).
 fn relaxed() -> SerialConfig {
     SerialConfig {
-        reply_timeout: Duration::from_millis(30),
+        reply_timeout: Duration::from_millis(150),
         retries: 0,
         ..SerialConfig::default()
     }
@@ -379,7 +381,7 @@ fn watchdog_releases_the_brakes_when_commands_stop() {
     let mut dev = SerialDevice::open(
         &emu.path,
         SerialConfig {
-            watchdog_ms: 30,
+            watchdog_ms: 100,
             ..relaxed()
         },
     )
@@ -390,7 +392,7 @@ fn watchdog_releases_the_brakes_when_commands_stop() {
     dev.write(&BrakeCommand::new(Vec2::new(0.3, 0.3))).unwrap();
     dev.read().unwrap();
     // the host stalls for longer than the watchdog
-    std::thread::sleep(Duration::from_millis(120));
+    std::thread::sleep(Duration::from_millis(400));
     dev.write(&BrakeCommand::new(Vec2::new(0.3, 0.3))).unwrap();
     let err = dev.read().unwrap_err();
     assert_eq!(err.kind(), ErrorKind::DeviceFault);

@@ -66,7 +66,7 @@ impl Emu {
 
 fn cfg() -> CanopenConfig {
     CanopenConfig {
-        pdo_timeout: Duration::from_millis(30),
+        pdo_timeout: Duration::from_millis(150),
         sync_retries: 0,
         sdo_timeout: Duration::from_millis(200),
         heartbeat_timeout: Duration::from_millis(500),

@@ -464,7 +464,7 @@ mod master_tests {
             bus(),
             CanopenConfig {
                 heartbeat_producer_ms: 10,
-                heartbeat_timeout: Duration::from_millis(60),
+                heartbeat_timeout: Duration::from_millis(150),
                 ..cfg()
             },
         );
