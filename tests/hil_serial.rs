@@ -429,6 +429,17 @@ fn round_trip_latency_at_1khz() {
         Box::new(IntegratorPlant::default()),
         fifo,
     );
+    // Keep the CPUs out of deep idle states for the measurement, as `hapbrake run` does
+    // (the PM QoS request holds while the file is open; needs root, else ignored).
+    let _dma_latency = std::fs::OpenOptions::new()
+        .write(true)
+        .open("/dev/cpu_dma_latency")
+        .and_then(|mut f| {
+            use std::io::Write;
+            f.write_all(&0i32.to_ne_bytes())?;
+            Ok(f)
+        })
+        .ok();
     let host_rt = match fifo {
         Some(p) => set_fifo_priority(p - 1),
         None => Err("off".to_string()),
@@ -473,8 +484,9 @@ fn round_trip_latency_at_1khz() {
         *rtt.last().unwrap(),
     );
     println!(
-        "pty round trip over {ticks} ticks at 1 kHz: p50 {p50} µs, p99 {p99} µs, max {max} µs, missed deadlines {missed} (host SCHED_FIFO: {})",
-        match host_rt { Ok(()) => "yes".to_string(), Err(e) => e }
+        "pty round trip over {ticks} ticks at 1 kHz: p50 {p50} µs, p99 {p99} µs, max {max} µs, missed deadlines {missed} (host SCHED_FIFO: {}, cpu_dma_latency 0: {})",
+        match host_rt { Ok(()) => "yes".to_string(), Err(e) => e },
+        _dma_latency.is_some()
     );
     // Loose bounds (debug build, shared CI machine); the report quotes release numbers.
     assert!(p50 < 1000, "p50 {p50} µs");
