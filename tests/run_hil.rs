@@ -85,6 +85,7 @@ fn run(backend: Backend, duration: f64, log: &Path) -> RunResult {
         no_rt: true,
         no_spin: false,
         naive_sleep: false,
+        print_config: false,
     };
     execute(&args).expect("run")
 }

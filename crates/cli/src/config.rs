@@ -1239,6 +1239,23 @@ mod tests {
     }
 
     #[test]
+    fn effective_config_round_trips() {
+        let c = load(&["environment.rate_hz=20", "loop.cpu=1"]).unwrap();
+        let text = toml::to_string(&c).unwrap();
+        let back = Config::from_toml(&text, "printed", &[]).unwrap();
+        assert_eq!(
+            Config {
+                origin: String::new(),
+                ..back
+            },
+            Config {
+                origin: String::new(),
+                ..c
+            }
+        );
+    }
+
+    #[test]
     fn kind_override() {
         let c = load(&[]).unwrap();
         assert_eq!(

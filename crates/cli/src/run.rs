@@ -118,6 +118,10 @@ pub struct RunArgs {
     /// sleeps, drifts; lateness is then measured against wake + T).
     #[arg(long)]
     pub naive_sleep: bool,
+    /// Print the effective configuration (the file or the default with the --set
+    /// overrides applied, every default filled in) as TOML and exit.
+    #[arg(long)]
+    pub print_config: bool,
 }
 
 /// What a run did: its exit code, the summary (the `--json` object) and, when it did not
@@ -135,6 +139,17 @@ pub struct RunResult {
 /// `hapbrake run`: run the loop, print the summary (JSON on stdout with `--json`, one
 /// line on stderr otherwise); the exit code says how it ended.
 pub fn run(args: RunArgs) -> Result<ExitCode, CliError> {
+    if args.print_config {
+        let cfg = Config::load(args.config.as_deref(), &args.sets)?;
+        let text = toml::to_string(&cfg).map_err(|e| {
+            CliError::new(
+                ExitCode::Failure,
+                format!("cannot print the configuration: {e}"),
+            )
+        })?;
+        print!("{text}");
+        return Ok(ExitCode::Success);
+    }
     let r = execute(&args)?;
     if args.json {
         println!("{}", r.summary);
