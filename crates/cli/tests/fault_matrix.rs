@@ -430,6 +430,11 @@ fn single_corrupt_frame_is_recovered_by_a_resend() {
     );
     o.expect(0, "completed");
     assert_eq!(o.ticks(), 600);
+    // the default passivity guard watched the correct controller and saw nothing
+    let g = &o.json["passivity"];
+    assert_eq!(g["mode"], "monitor", "{}", o.json);
+    assert_eq!(g["positive_work_ticks"], 0, "{g}");
+    assert_eq!(g["tripped"], false, "{g}");
     assert_log_complete(&o, &log, Last::Logged);
     // the run ends with the release too
     assert_released_on_the_wire(&emu.record);
