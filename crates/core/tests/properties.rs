@@ -138,9 +138,10 @@ proptest! {
                 prop_assert!(t[b] * avail[b] > 0.0);
                 let g = a.gamma.unwrap();
                 prop_assert!((libm_cos(g) - best_cos.unwrap()).abs() < 1.0e-4);
-                // F_cn = F_d
+                // F_cn = F_d, to f32 rounding: the scale |F_d|²/(R·F_d) amplifies it by 1/cos γ
                 let along = a.force.dot(f_d) / f_d.length();
-                prop_assert!((along - f_d.length()).abs() <= 1.0e-3 * f_d.length(), "{along} vs {}", f_d.length());
+                let tol = 1.0e-5 * f_d.length() / libm_cos(g).max(1.0e-6);
+                prop_assert!((along - f_d.length()).abs() <= tol, "{along} vs {} (γ = {g})", f_d.length());
                 prop_assert!((0.0..core::f32::consts::FRAC_PI_2).contains(&g));
                 // passive whatever the sign of F_d·v: the control force opposes the motion
                 prop_assert!(a.force.dot(v) <= 1.0e-3 * a.force.length() * v.length());
