@@ -5,8 +5,9 @@
 //! Every subcommand module exposes `#[derive(clap::Args)] pub struct XArgs` and
 //! `pub fn run(args: XArgs) -> Result<T, E>` where `T: Into<ExitCode>` (`()` means
 //! [`ExitCode::Success`]) and `E: Into<CliError>` (any `std::error::Error + 'static`, or
-//! a [`CliError`] carrying its own exit code; for a plain message use [`CliError::new`]). The binary turns that result into the
-//! process's exit code with [`finish`], printing one `hapbrake: error: …` line on stderr.
+//! a [`CliError`] carrying its own exit code; for a plain message use
+//! [`CliError::new`]). The binary turns that result into the process's exit code with
+//! [`finish`], printing one `hapbrake: error: …` line on stderr.
 
 use std::fmt;
 

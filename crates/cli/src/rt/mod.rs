@@ -7,7 +7,10 @@
 //! - [`safety`]: per-tick checks and the [`Fault`]s that release the brakes;
 //! - [`telemetry`]: the wait-free ring buffer to the logger thread (CSV, live status);
 //! - [`stats`]: preallocated timing histograms;
-//! - [`sched`]: SCHED_FIFO, `mlockall` and CPU pinning with graceful fallback.
+//! - [`sched`]: SCHED_FIFO, `mlockall`, CPU pinning and `/dev/cpu_dma_latency`, each
+//!   with a one-line warning and graceful fallback when refused.
+//!
+//! Measured timing and how to reproduce it: `docs/realtime.md`.
 //!
 //! The real-time thread never allocates, locks or does I/O other than the device's:
 //! everything it touches (histograms, ring buffer) is allocated before the first tick.
