@@ -166,7 +166,12 @@ pub fn run(args: RunArgs) -> Result<ExitCode, CliError> {
 /// (configuration, opening the device, the log file) are `Err`.
 pub fn execute(args: &RunArgs) -> Result<RunResult, CliError> {
     let args = args.clone();
-    let cfg = Config::load(args.config.as_deref(), &args.sets)?;
+    let mut cfg = Config::load(args.config.as_deref(), &args.sets)?;
+    if args.backend == Backend::Sim {
+        // The simulated device uses the ΔE_nd and deadband found for it (docs/reproduction.md),
+        // as `hapbrake sim` does, unless the user chose them.
+        crate::sim_cmd::apply_sim_presets(&mut cfg, args.config.as_ref(), &args.sets);
+    }
     if let Some(d) = args.duration {
         if !(d.is_finite() && d > 0.0 && d <= 1e7) {
             return Err(CliError::new(

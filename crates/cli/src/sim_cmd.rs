@@ -87,6 +87,18 @@ pub fn sim_error(e: SimError) -> CliError {
 }
 
 /// Whether the user chose `key` themselves (a `--set` of it, or any `--config` file).
+/// Put the simulated device's tuned ΔE_nd and velocity deadband
+/// ([`hapbrake_sim::PRESET_DELTA_E_ND`], [`hapbrake_sim::PRESET_VELOCITY_DEADBAND`]) into a
+/// configuration that came from the built-in default without the user choosing them.
+pub fn apply_sim_presets(cfg: &mut Config, config: Option<&PathBuf>, sets: &[String]) {
+    if !user_chose("controller.delta_e_nd", config, sets) {
+        cfg.controller.delta_e_nd = f64::from(hapbrake_sim::PRESET_DELTA_E_ND);
+    }
+    if !user_chose("controller.velocity_deadband", config, sets) {
+        cfg.controller.velocity_deadband = [f64::from(hapbrake_sim::PRESET_VELOCITY_DEADBAND); 2];
+    }
+}
+
 fn user_chose(key: &str, config: Option<&PathBuf>, sets: &[String]) -> bool {
     config.is_some()
         || sets
