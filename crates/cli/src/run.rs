@@ -215,6 +215,9 @@ pub fn execute(args: &RunArgs) -> Result<RunResult, CliError> {
                     CliError::new(ExitCode::Device, format!("serial:{path}: {e}{hint}"))
                 },
             )?;
+            for d in dev.diagnostics() {
+                eprintln!("hapbrake: warning: serial:{path}: {d}");
+            }
             drive(dev, &cfg, ctrl, &args, args.duration, &stop)
         }
         Backend::Can(iface) => {
