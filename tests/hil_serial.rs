@@ -10,62 +10,22 @@
 //!   (2 s; `HAPBRAKE_SOAK=1` for 10 s), printed; p99 asserted loosely (debug builds, CI).
 
 use hapbrake_cli::emulate::{
-    serve, set_fifo_priority, EmulateError, EmulatorOptions, EmulatorReport, Faults,
-    IntegratorPlant, Plant, PlantSample, Protocol, Recorded, SimPlant,
+    set_fifo_priority, EmulatorOptions, EmulatorReport, Faults, IntegratorPlant, Plant,
+    PlantSample, Protocol, Recorded, SimPlant,
 };
 use hapbrake_core::{
     AnyEnvironment, AnyKinematics, BrakeCommand, Controller, ControllerConfig, CoupledTendon,
     Device, DeviceError, ErrorKind, PlaneWall, Sensors, Vec2,
 };
 use hapbrake_hw::serial::{SerialConfig, SerialDevice};
-use hapbrake_hw::serialport::{SerialPort, TTYPort};
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
-use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-struct Emu {
-    stop: Arc<AtomicBool>,
-    handle: JoinHandle<Result<EmulatorReport, EmulateError>>,
-    path: String,
-    _slave: TTYPort,
-}
+#[path = "common/emu.rs"]
+mod emu;
+use emu::Emu;
 
 fn start(opts: EmulatorOptions, plant: Box<dyn Plant>) -> Emu {
-    start_with_priority(opts, plant, None)
-}
-
-fn start_with_priority(opts: EmulatorOptions, mut plant: Box<dyn Plant>, fifo: Option<u8>) -> Emu {
-    let (mut master, slave) = TTYPort::pair().expect("pty pair");
-    let path = slave.name().expect("pty name");
-    let stop = Arc::new(AtomicBool::new(false));
-    let s = stop.clone();
-    let handle = std::thread::spawn(move || {
-        if let Some(p) = fifo {
-            if let Err(e) = set_fifo_priority(p) {
-                println!("emulator thread: {e}");
-            }
-        }
-        serve(&mut master, &opts, plant.as_mut(), &s)
-    });
-    Emu {
-        stop,
-        handle,
-        path,
-        _slave: slave,
-    }
-}
-
-impl Emu {
-    fn finish(self) -> EmulatorReport {
-        // let the last frames drain
-        std::thread::sleep(Duration::from_millis(20));
-        self.stop.store(true, Ordering::Relaxed);
-        self.handle
-            .join()
-            .expect("emulator thread")
-            .expect("emulator")
-    }
+    emu::start(opts, plant, None)
 }
 
 /// Generous timeouts: a loaded CI machine must not turn scheduling delays into errors
@@ -420,7 +380,7 @@ fn round_trip_latency_at_1khz() {
         .ok()
         .and_then(|v| v.parse().ok())
         .filter(|&p| (2..=99).contains(&p));
-    let emu = start_with_priority(
+    let emu = emu::start(
         EmulatorOptions {
             protocol: Protocol::Serial,
             lockstep: false,

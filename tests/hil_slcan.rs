@@ -11,8 +11,7 @@
 //! - `socketcan_vcan0_or_skip`: runs the same device on `vcan0` if it exists.
 
 use hapbrake_cli::emulate::{
-    serve, EmulateError, EmulatorOptions, EmulatorReport, Faults, IntegratorPlant, Plant, Protocol,
-    Recorded, SimPlant,
+    EmulatorOptions, EmulatorReport, Faults, IntegratorPlant, Plant, Protocol, Recorded, SimPlant,
 };
 use hapbrake_core::{
     AnyEnvironment, AnyKinematics, BrakeCommand, Controller, ControllerConfig, CoupledTendon,
@@ -20,48 +19,20 @@ use hapbrake_core::{
 };
 use hapbrake_hw::can::canopen::{CanopenConfig, CanopenDevice};
 use hapbrake_hw::can::slcan::SlcanBus;
-use hapbrake_hw::serialport::{SerialPort, TTYPort};
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
-use std::thread::JoinHandle;
 use std::time::Duration;
 
-struct Emu {
-    stop: Arc<AtomicBool>,
-    handle: JoinHandle<Result<EmulatorReport, EmulateError>>,
-    path: String,
-    _slave: TTYPort,
-}
+#[path = "common/emu.rs"]
+mod emu;
+use emu::Emu;
 
-fn start(faults: Faults, mut plant: Box<dyn Plant>) -> Emu {
+fn start(faults: Faults, plant: Box<dyn Plant>) -> Emu {
     let opts = EmulatorOptions {
         protocol: Protocol::Slcan,
         faults,
         lockstep: true,
         ..EmulatorOptions::default()
     };
-    let (mut master, slave) = TTYPort::pair().expect("pty pair");
-    let path = slave.name().expect("pty name");
-    let stop = Arc::new(AtomicBool::new(false));
-    let s = stop.clone();
-    let handle = std::thread::spawn(move || serve(&mut master, &opts, plant.as_mut(), &s));
-    Emu {
-        stop,
-        handle,
-        path,
-        _slave: slave,
-    }
-}
-
-impl Emu {
-    fn finish(self) -> EmulatorReport {
-        std::thread::sleep(Duration::from_millis(20));
-        self.stop.store(true, Ordering::Relaxed);
-        self.handle
-            .join()
-            .expect("emulator thread")
-            .expect("emulator")
-    }
+    emu::start(opts, plant, None)
 }
 
 fn cfg() -> CanopenConfig {

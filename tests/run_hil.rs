@@ -8,30 +8,16 @@
 //!   reports a fault ends the run with exit 3, a complete log, and the release on the wire.
 
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
-use std::thread::JoinHandle;
-use std::time::Duration;
 
-use hapbrake_cli::emulate::{
-    serve, EmulateError, EmulatorOptions, EmulatorReport, Faults, Protocol, SimPlant,
-};
+use hapbrake_cli::emulate::{EmulatorOptions, Faults, Protocol, SimPlant};
 use hapbrake_cli::run::{execute, Backend, RunArgs, RunResult};
 use hapbrake_cli::ExitCode;
-use hapbrake_hw::serialport::{SerialPort, TTYPort};
 
-struct Emu {
-    stop: Arc<AtomicBool>,
-    handle: JoinHandle<Result<EmulatorReport, EmulateError>>,
-    path: String,
-    _slave: TTYPort,
-}
+#[path = "common/emu.rs"]
+mod emu;
+use emu::Emu;
 
 fn start(protocol: Protocol, faults: Faults) -> Emu {
-    let (mut master, slave) = TTYPort::pair().expect("pty pair");
-    let path = slave.name().expect("pty name");
-    let stop = Arc::new(AtomicBool::new(false));
-    let s = stop.clone();
     let opts = EmulatorOptions {
         protocol,
         faults,
@@ -39,27 +25,7 @@ fn start(protocol: Protocol, faults: Faults) -> Emu {
         period_s: 0.001,
         ..EmulatorOptions::default()
     };
-    let handle = std::thread::spawn(move || {
-        let mut plant = SimPlant::paper(0.001).expect("plant");
-        serve(&mut master, &opts, &mut plant, &s)
-    });
-    Emu {
-        stop,
-        handle,
-        path,
-        _slave: slave,
-    }
-}
-
-impl Emu {
-    fn finish(self) -> EmulatorReport {
-        std::thread::sleep(Duration::from_millis(20));
-        self.stop.store(true, Ordering::Relaxed);
-        self.handle
-            .join()
-            .expect("emulator thread")
-            .expect("emulator")
-    }
+    emu::start(opts, Box::new(SimPlant::paper(0.001).expect("plant")), None)
 }
 
 fn log_path(name: &str) -> PathBuf {
