@@ -457,6 +457,16 @@ fn u16_at(d: &[u8], i: usize) -> u16 {
     }
 }
 
+/// Data bytes of an expedited SDO transfer from its command byte: 4 − n when the size
+/// is indicated (bit 0), else 4.
+fn expedited_len(cmd: u8) -> u8 {
+    if cmd & 0x01 != 0 {
+        4 - ((cmd >> 2) & 0x03)
+    } else {
+        4
+    }
+}
+
 fn u32_at(d: &[u8], i: usize) -> u32 {
     match d.get(i..i.saturating_add(4)) {
         Some(&[a, b, c, e]) => u32::from_le_bytes([a, b, c, e]),
@@ -545,12 +555,7 @@ pub fn decode(frame: &CanFrame) -> Result<Message, CanopenError> {
             let (index, sub) = (u16_at(d, 1), b(3));
             let request = match cmd >> 5 {
                 1 if cmd & 0x02 != 0 => {
-                    // expedited download; size indicated if bit 0
-                    let len = if cmd & 0x01 != 0 {
-                        4 - ((cmd >> 2) & 0x03)
-                    } else {
-                        4
-                    };
+                    let len = expedited_len(cmd);
                     SdoRequest::Download {
                         index,
                         sub,
@@ -580,11 +585,7 @@ pub fn decode(frame: &CanFrame) -> Result<Message, CanopenError> {
             let response = match cmd >> 5 {
                 3 => SdoResponse::DownloadAck { index, sub },
                 2 if cmd & 0x02 != 0 => {
-                    let len = if cmd & 0x01 != 0 {
-                        4 - ((cmd >> 2) & 0x03)
-                    } else {
-                        4
-                    };
+                    let len = expedited_len(cmd);
                     SdoResponse::Upload {
                         index,
                         sub,
