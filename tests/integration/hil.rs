@@ -21,7 +21,8 @@ pub fn paper_controller() -> Controller<AnyKinematics, AnyEnvironment> {
 
 /// Activate the configured `dev`, then read and write `cmd` each tick until an error or
 /// `max_ticks`: the tick of the error (1-based; 0 = the error came in `activate()`) and
-/// the error. The device is deactivated before this returns.
+/// the error. The device is deactivated before this returns (its release confirmed unless
+/// the device failed).
 pub fn drive_until_error<D: Device>(
     dev: &mut D,
     cmd: BrakeCommand,
@@ -39,7 +40,12 @@ where
             Err(e) => err = Some(e),
         }
     }
-    dev.deactivate().expect("deactivate");
+    // A device that worked must confirm the release; one that failed (went silent, sent
+    // garbage) may not be able to: its driver says so, and the fault is what is checked.
+    let released = dev.deactivate();
+    if err.is_none() {
+        released.expect("deactivate confirms the release");
+    }
     (tick, err)
 }
 

@@ -33,6 +33,9 @@ fn relaxed() -> SerialConfig {
     SerialConfig {
         reply_timeout: Duration::from_millis(150),
         retries: 0,
+        // room for the retries a test asks for (1 tick + 2 × 150 ms), within the watchdog
+        max_blind: Duration::from_millis(400),
+        watchdog_ms: 1000,
         ..SerialConfig::default()
     }
 }

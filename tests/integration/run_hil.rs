@@ -39,7 +39,12 @@ fn run(backend: Backend, duration: f64, log: &Path) -> RunResult {
             set: vec![
                 "loop.max_consecutive_misses=1000000".into(),
                 "serial.reply_timeout_ms=100".into(),
+                "serial.max_blind_ms=300".into(),
+                "serial.watchdog_ms=300".into(),
                 "canopen.pdo_timeout_ms=100".into(),
+                "canopen.host_heartbeat_timeout_ms=300".into(),
+                // the drives' heartbeats (50 ms) may be held up by a stalled machine
+                "canopen.heartbeat_timeout_ms=2000".into(),
             ],
         },
         controller: None,
@@ -50,12 +55,20 @@ fn run(backend: Backend, duration: f64, log: &Path) -> RunResult {
         no_spin: false,
         naive_sleep: false,
         print_config: false,
+        force: false,
     };
     execute(&args).expect("run")
 }
 
 fn log_rows(log: &Path) -> u64 {
     std::fs::read_to_string(log).unwrap().lines().count() as u64 - 1
+}
+
+/// The summary's `log_written` is the file's rows, and the file ends at a whole row.
+fn assert_log_is_its_summary(r: &RunResult, log: &Path) {
+    let text = std::fs::read_to_string(log).unwrap();
+    assert!(text.ends_with('\n'), "the log ends in a partial row");
+    assert_eq!(r.summary["log_written"], log_rows(log), "{}", r.summary);
 }
 
 #[test]
@@ -69,6 +82,7 @@ fn serial_run_completes() {
     assert_eq!(r.summary["ticks"], 1000);
     assert_eq!(r.summary["exit_reason"], "completed");
     assert_eq!(log_rows(&log), 1000);
+    assert_log_is_its_summary(&r, &log);
     assert!(rep.commands >= 1000, "{}", rep.commands);
     // The brakes did work during the run, and the last command released them.
     assert!(rep.recorded.iter().any(|c| !c.is_release()));
@@ -85,6 +99,7 @@ fn slcan_run_completes() {
     assert_eq!(r.code, ExitCode::Success, "{:?} {}", r.message, r.summary);
     assert_eq!(r.summary["ticks"], 1000);
     assert_eq!(log_rows(&log), 1000);
+    assert_log_is_its_summary(&r, &log);
     assert!(rep.recorded.last().unwrap().is_release());
 }
 
@@ -103,12 +118,13 @@ fn serial_silent_device_exits_3_with_complete_log() {
     emu.finish();
     assert_eq!(r.code, ExitCode::Device, "{}", r.summary);
     assert_eq!(r.summary["exit_reason"], "device_error");
-    let msg = r.message.unwrap();
+    let msg = r.message.clone().unwrap();
     assert!(msg.contains("read"), "{msg}");
     let ticks = r.summary["ticks"].as_u64().unwrap();
     assert!((390..=410).contains(&ticks), "{ticks}");
     // Every tick with a sample is in the log (the failed read has none).
     assert_eq!(log_rows(&log), ticks - 1);
+    assert_log_is_its_summary(&r, &log);
 }
 
 #[test]
@@ -128,5 +144,6 @@ fn serial_device_fault_exits_3_and_releases() {
     let ticks = r.summary["ticks"].as_u64().unwrap();
     assert!(ticks < 1000, "{ticks}");
     assert_eq!(log_rows(&log), ticks - 1);
+    assert_log_is_its_summary(&r, &log);
     assert!(rep.recorded.last().unwrap().is_release());
 }

@@ -8,6 +8,9 @@
 //! - `fault_*`: each fault releases the brakes (the mock records the release), keeps
 //!   every sample up to and including the faulting tick, and maps to its exit code.
 //! - `timing_statistics_*`: lateness and compute histograms from the mock clock.
+//! - `a_stall_*`, `a_slow_device_*`: a stall of the host (resume, stop) vs a slow device;
+//!   `fault_a_declared_sensor_*`, `fault_a_device_clock_*`, `a_read_cut_short_*`,
+//!   `a_failing_log_*`: issue 13's loop-level cases on the mock.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
@@ -91,6 +94,10 @@ impl MockDevice {
                 brakes: 2,
                 counts_per_rev: [16384, 16384],
                 torque_limit: [0.565, 0.565],
+                sensors: hapbrake_core::SensorSet {
+                    hand_torque: true,
+                    hand_force: false,
+                },
             },
             stop_at: None,
         }
@@ -174,6 +181,7 @@ fn params(max_ticks: u64) -> LoopParams {
         schedule: Schedule::Absolute,
         limits: SafetyLimits::default(),
         guard: Some(GuardConfig::default()),
+        ..LoopParams::default()
     }
 }
 
@@ -184,6 +192,7 @@ struct Run {
     received: u64,
     dropped: u64,
     stats: TimingStats,
+    log: rt::LoggerReport,
 }
 
 /// A `Write` that appends into shared memory, so the test can read what the logger wrote.
@@ -201,23 +210,48 @@ impl std::io::Write for SharedBuf {
 }
 
 fn run_with(
+    dev: MockDevice,
+    clock: MockClock,
+    p: LoopParams,
+    kind: ControllerKind,
+    capacity: usize,
+    stop: Arc<AtomicBool>,
+) -> Run {
+    let buf = SharedBuf::default();
+    let run = run_into(
+        dev,
+        clock,
+        p,
+        kind,
+        capacity,
+        stop,
+        Box::new(rt::telemetry::NoTruncate(buf.clone())),
+    );
+    assert!(run.log.io_error.is_none());
+    let csv = String::from_utf8(buf.0.lock().unwrap().clone()).unwrap();
+    Run { csv, ..run }
+}
+
+/// [`run_with`] logging into `sink`; `csv` is left empty.
+fn run_into(
     mut dev: MockDevice,
     mut clock: MockClock,
     p: LoopParams,
     kind: ControllerKind,
     capacity: usize,
     stop: Arc<AtomicBool>,
+    sink: Box<dyn rt::LogSink>,
 ) -> Run {
     let mut ctrl = controller(kind);
     let (mut tx, rx, dropped) = rt::channel(capacity);
-    let buf = SharedBuf::default();
     let logger = rt::spawn_logger(
         rx,
         LoggerOptions {
-            csv: Some(Box::new(buf.clone())),
+            csv: Some(sink),
             status: false,
             env: *ctrl.environment(),
             dropped: dropped.clone(),
+            progress: tx.progress(),
         },
     )
     .unwrap();
@@ -234,15 +268,14 @@ fn run_with(
     );
     drop(tx);
     let log = logger.join().unwrap();
-    assert!(log.io_error.is_none());
-    let csv = String::from_utf8(buf.0.lock().unwrap().clone()).unwrap();
     Run {
         report,
         dev,
-        csv,
+        csv: String::new(),
         received: log.received,
         dropped: dropped.load(Ordering::Relaxed),
         stats,
+        log,
     }
 }
 
@@ -297,7 +330,14 @@ fn every_sample_is_logged_or_counted_as_dropped() {
     // A tiny buffer and a fast loop: the logger cannot keep up with the mock clock.
     let n = 20_000;
     let r = run_with(
-        MockDevice::new(|k| Ok(steady(k % 1000))),
+        // the sweep repeats, the device's clock goes on (a clock that ran back with the
+        // sweep would be a fault: `Implausible::TimeBackwards`)
+        MockDevice::new(|k| {
+            Ok(Sensors {
+                timestamp_us: k * 1000,
+                ..steady(k % 1000)
+            })
+        }),
         MockClock::new(0),
         LoopParams {
             limits: SafetyLimits {
@@ -577,6 +617,250 @@ fn signal_flag_interrupts_and_releases() {
     assert_eq!(ExitCode::from(&r.report.reason), ExitCode::Interrupted);
     r.dev.assert_released();
     assert_eq!(logged_ticks(&r.csv), (0..301).collect::<Vec<_>>());
+}
+
+/// The command written after read `k`.
+fn write_after(dev: &MockDevice, k: u64) -> BrakeCommand {
+    let i = dev
+        .events
+        .iter()
+        .position(|e| *e == Event::Read(k))
+        .expect("the read");
+    match dev.events.get(i + 1) {
+        Some(Event::Write(c)) => *c,
+        e => panic!("after read {k}: {e:?}"),
+    }
+}
+
+/// Issue 13 item 10: one 12 ms stall of the host (the VM paused) is not a fault: the
+/// stall tick releases, the loop re-synchronises and re-phases, and goes on — no burst of
+/// catch-up ticks, one missed deadline, the stall counted. (Before: 12 catch-up misses,
+/// `max_consecutive_misses = 10`, exit 4.)
+#[test]
+fn a_stall_releases_then_resumes_without_a_burst() {
+    let clock = MockClock::new(0).with_lateness(|i| if i == 500 { 12_000_000 } else { 0 });
+    let r = run_with(
+        MockDevice::new(|k| Ok(steady(k))),
+        clock,
+        LoopParams {
+            limits: SafetyLimits {
+                max_consecutive_misses: 10,
+                ..SafetyLimits::default()
+            },
+            ..params(1000)
+        },
+        ControllerKind::Indirect,
+        1 << 16,
+        Arc::new(AtomicBool::new(false)),
+    );
+    assert_eq!(r.report.reason, ExitReason::Completed);
+    let o = r.report.outcome.as_ref().unwrap();
+    assert_eq!((o.ticks, o.stalls, o.missed_deadlines), (1000, 1, 1));
+    assert!(o.max_stall_ns >= 12_000_000, "{}", o.max_stall_ns);
+    // braking before and after, the release on the stall tick itself
+    assert!(!write_after(&r.dev, 499).is_release(), "braking before");
+    assert!(
+        write_after(&r.dev, 500).is_release(),
+        "the stall tick releases"
+    );
+    assert!(
+        (510..1000).any(|k| !write_after(&r.dev, k).is_release()),
+        "resumed braking"
+    );
+    r.dev.assert_released();
+    assert_eq!(logged_ticks(&r.csv), (0..1000).collect::<Vec<_>>());
+    // the tick after the stall starts afresh: no velocity across the pause
+    let v_after = {
+        let mut lines = r.csv.lines();
+        let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+        let col = header.iter().position(|h| *h == "vx").unwrap();
+        let row = lines.nth(501).unwrap();
+        row.split(',').nth(col).unwrap().parse::<f64>().unwrap()
+    };
+    assert_eq!(v_after, 0.0, "the controller was re-synchronised");
+}
+
+#[test]
+fn a_stall_with_on_stall_stop_is_a_fault() {
+    let clock = MockClock::new(0).with_lateness(|i| if i == 500 { 12_000_000 } else { 0 });
+    let r = run_with(
+        MockDevice::new(|k| Ok(steady(k))),
+        clock,
+        LoopParams {
+            stall: rt::StallPolicy {
+                periods: 5,
+                action: rt::OnStall::Stop,
+            },
+            ..params(1000)
+        },
+        ControllerKind::Indirect,
+        1 << 16,
+        Arc::new(AtomicBool::new(false)),
+    );
+    assert_fault(
+        &r,
+        |x| matches!(x, ExitReason::Fault(Fault::Stall { periods: 5, late_ns }) if *late_ns >= 12_000_000),
+        ExitCode::Fault,
+        501,
+    );
+    assert!(write_after(&r.dev, 500).is_release());
+}
+
+/// A slow device is not a stall: every tick misses, and the misses end the run even
+/// though the lateness keeps crossing the stall threshold.
+#[test]
+fn a_slow_device_still_ends_as_consecutive_misses() {
+    // every wake-up 2 periods late: each tick is a miss, and with the absolute schedule the
+    // lateness grows until it is a stall, which re-phases, and so on
+    let clock = MockClock::new(0).with_lateness(|i| if i >= 200 { 2_000_000 } else { 0 });
+    let r = run_with(
+        MockDevice::new(|k| Ok(steady(k))),
+        clock,
+        LoopParams {
+            limits: SafetyLimits {
+                max_consecutive_misses: 50,
+                ..SafetyLimits::default()
+            },
+            ..params(5000)
+        },
+        ControllerKind::Indirect,
+        1 << 16,
+        Arc::new(AtomicBool::new(false)),
+    );
+    assert!(
+        matches!(
+            r.report.reason,
+            ExitReason::Fault(Fault::DeadlineMisses { consecutive: 50 })
+        ),
+        "{:?}",
+        r.report.reason
+    );
+    assert!(r.report.outcome.as_ref().unwrap().stalls > 0);
+    r.dev.assert_released();
+}
+
+/// Issue 13 item 3: a sensor the device declared that disappears from the samples.
+#[test]
+fn fault_a_declared_sensor_that_disappears() {
+    let r = run(
+        MockDevice::new(|k| {
+            let mut s = steady(k);
+            if k >= 300 {
+                s.hand_torque = None;
+            }
+            Ok(s)
+        }),
+        1000,
+    );
+    assert_fault(
+        &r,
+        |x| {
+            *x == ExitReason::Fault(Fault::Implausible(Implausible::SensorMissing {
+                sensor: "hand torque",
+            }))
+        },
+        ExitCode::Fault,
+        301,
+    );
+    assert!(write_after(&r.dev, 300).is_release());
+}
+
+/// Issue 13 item 3: the device's clock runs backwards.
+#[test]
+fn fault_a_device_clock_running_backwards() {
+    let r = run(
+        MockDevice::new(|k| {
+            let mut s = steady(k);
+            if k >= 300 {
+                s.timestamp_us = 299_000 - (k - 299) * 1000;
+            }
+            Ok(s)
+        }),
+        1000,
+    );
+    assert_fault(
+        &r,
+        |x| {
+            matches!(
+                x,
+                ExitReason::Fault(Fault::Implausible(Implausible::TimeBackwards { .. }))
+            )
+        },
+        ExitCode::Fault,
+        301,
+    );
+}
+
+/// Issue 13 item 2: a read that a signal cut short ends the run as interrupted (exit 5),
+/// not as a device error.
+#[test]
+fn a_read_cut_short_by_a_signal_is_an_interrupt() {
+    let r = run(
+        MockDevice::new(|k| {
+            if k == 300 {
+                Err(MockError(ErrorKind::Interrupted))
+            } else {
+                Ok(steady(k))
+            }
+        }),
+        1000,
+    );
+    assert_eq!(r.report.reason, ExitReason::Interrupted);
+    assert_eq!(ExitCode::from(&r.report.reason), ExitCode::Interrupted);
+    assert!(r.report.device_error.is_none());
+    r.dev.assert_released();
+    assert_eq!(logged_ticks(&r.csv), (0..300).collect::<Vec<_>>());
+}
+
+/// A sink that fails every write (a `/dev/full`).
+struct Full;
+
+impl std::io::Write for Full {
+    fn write(&mut self, _: &[u8]) -> std::io::Result<usize> {
+        Err(std::io::Error::from_raw_os_error(28))
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+/// Issue 13 item 5: a log that cannot be written stops the run (`on_log_error = stop`)
+/// or not (`continue`); either way the count of rows written is what reached it: none.
+#[test]
+fn a_failing_log_stops_the_run_or_not() {
+    let r = run_into(
+        MockDevice::new(|k| Ok(steady(k))),
+        MockClock::new(0),
+        LoopParams {
+            max_ticks: None,
+            ..params(0)
+        },
+        ControllerKind::Indirect,
+        1 << 16,
+        Arc::new(AtomicBool::new(false)),
+        Box::new(rt::telemetry::NoTruncate(Full)),
+    );
+    assert_eq!(r.report.reason, ExitReason::LogFailed);
+    assert_eq!(ExitCode::from(&r.report.reason), ExitCode::Failure);
+    assert_eq!(r.report.reason.label(), "log_error");
+    r.dev.assert_released();
+    assert_eq!(r.log.written, 0);
+    assert!(r.log.io_error.is_some());
+    let r = run_into(
+        MockDevice::new(|k| Ok(steady(k))),
+        MockClock::new(0),
+        LoopParams {
+            on_log_error: rt::OnLogError::Continue,
+            ..params(3000)
+        },
+        ControllerKind::Indirect,
+        1 << 16,
+        Arc::new(AtomicBool::new(false)),
+        Box::new(rt::telemetry::NoTruncate(Full)),
+    );
+    assert_eq!(r.report.reason, ExitReason::Completed);
+    assert_eq!(r.report.outcome.as_ref().unwrap().ticks, 3000);
+    assert_eq!(r.log.written, 0);
 }
 
 #[test]

@@ -33,6 +33,7 @@ fn loop_allocations<C: Clock>(clock: &mut C, ticks: u64) -> (ExitReason, u64, u6
         schedule: Schedule::Absolute,
         limits: cfg.realtime.unwrap().limits,
         guard: cfg.guard,
+        ..LoopParams::default()
     };
     let (outcome, allocs) = count(|| {
         run_loop(

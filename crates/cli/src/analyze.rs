@@ -13,6 +13,13 @@
 //! `control_force_limited` are what the brakes would actually display. A line that cannot
 //! be analysed (bad JSON, a missing or non-finite field, a singular configuration) gives
 //! `{"error":"…"}` naming what is wrong, and the stream goes on.
+//!
+//! Exit status ([`EXIT_STATUS_HELP`], shown by `hapbrake analyze --help`): 0 when every
+//! line was analysed (an empty input included); **1** when any line could not be, after
+//! the whole stream was answered, with one `hapbrake: error:` line on stderr counting them
+//! and naming the first line numbers — so that a script can tell "some data was bad"
+//! (1, a runtime data error; the good lines' answers are still on stdout) from a bad
+//! command line or configuration (2, nothing was analysed) without parsing the output.
 
 use crate::args::ConfigArgs;
 use clap::Args;
@@ -23,8 +30,17 @@ use serde::Deserialize;
 use serde_json::{json, Value};
 use std::io::{BufRead, Write};
 
+/// The exit statuses of `hapbrake analyze` (its `--help`).
+pub const EXIT_STATUS_HELP: &str = "\
+Exit status:
+  0  every input line was analysed (or there was none)
+  1  some lines could not be analysed: each got {\"error\": ...} on stdout, the
+     other lines their answers; one line on stderr counts them
+  2  usage or configuration error: nothing was analysed";
+
 /// Arguments of `hapbrake analyze` (docs/cli.md).
 #[derive(Args, Debug)]
+#[command(after_help = EXIT_STATUS_HELP)]
 pub struct AnalyzeArgs {
     /// The device (its kinematics, torque limits and deadband).
     #[command(flatten)]
@@ -118,6 +134,7 @@ pub fn run(args: AnalyzeArgs) -> Result<(), crate::CliError> {
     let stdin = std::io::stdin();
     let stdout = std::io::stdout();
     let mut out = std::io::BufWriter::new(stdout.lock());
+    let (mut lines, mut failed) = (0u64, Vec::new());
     for (n, line) in stdin.lock().lines().enumerate() {
         let line = line.map_err(|e| {
             crate::CliError::new(
@@ -128,14 +145,31 @@ pub fn run(args: AnalyzeArgs) -> Result<(), crate::CliError> {
         if line.trim().is_empty() {
             continue;
         }
-        let v = an
-            .line(&line)
-            .unwrap_or_else(|e| json!({ "error": format!("line {}: {e}", n + 1) }));
+        lines += 1;
+        let v = an.line(&line).unwrap_or_else(|e| {
+            failed.push(n + 1);
+            json!({ "error": format!("line {}: {e}", n + 1) })
+        });
         let io = |e: std::io::Error| {
             crate::CliError::new(crate::ExitCode::Failure, format!("writing stdout: {e}"))
         };
         writeln!(out, "{v}").map_err(io)?;
         out.flush().map_err(io)?;
     }
-    Ok(())
+    if failed.is_empty() {
+        return Ok(());
+    }
+    const SHOWN: usize = 10;
+    let mut which: Vec<String> = failed.iter().take(SHOWN).map(|n| n.to_string()).collect();
+    if failed.len() > SHOWN {
+        which.push("…".into());
+    }
+    Err(crate::CliError::new(
+        crate::ExitCode::Failure,
+        format!(
+            "{} of {lines} lines could not be analysed (lines {}); each got an {{\"error\": …}} line on stdout",
+            failed.len(),
+            which.join(", ")
+        ),
+    ))
 }

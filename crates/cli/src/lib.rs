@@ -41,8 +41,10 @@ pub enum ExitCode {
     Usage = 2,
     /// 3: the device failed (configure, activate, read or write); brakes were released.
     Device = 3,
-    /// 4: a safety fault released the brakes: a NaN or jumping sensor, leaving the
-    /// workspace, a singular configuration, too many consecutive missed deadlines.
+    /// 4: a safety fault released the brakes: a NaN or jumping sensor, a declared sensor
+    /// missing, the device's clock running backwards, leaving the workspace, a singular
+    /// configuration, too many consecutive missed deadlines, a stall of the host with
+    /// `loop.on_stall = "stop"`, the passivity guard.
     Fault = 4,
     /// 5: interrupted by SIGINT (Ctrl-C) or SIGTERM; brakes were released.
     Interrupted = 5,
@@ -62,6 +64,7 @@ impl From<&hapbrake_rt::ExitReason> for ExitCode {
         match reason {
             ExitReason::Completed => ExitCode::Success,
             ExitReason::Interrupted => ExitCode::Interrupted,
+            ExitReason::LogFailed => ExitCode::Failure,
             ExitReason::Fault(Fault::Device { .. }) | ExitReason::Incompatible => ExitCode::Device,
             ExitReason::Fault(_) => ExitCode::Fault,
         }
@@ -84,11 +87,15 @@ impl From<ExitCode> for std::process::ExitCode {
 pub const EXIT_CODES_HELP: &str = "\
 Exit codes:
   0  completed
-  1  other error (I/O, internal)
+  1  other error (I/O, internal): the log could not be written or stalled (with
+     loop.on_log_error = \"stop\" the brakes were released at once)
   2  usage or configuration error
-  3  device error (brakes released)
-  4  safety fault released the brakes (sensor NaN/jump, left workspace, singular
-     configuration, consecutive missed deadlines)
+  3  device error (brakes released), or the device did not confirm the release
+     (the brake may still be engaged)
+  4  safety fault released the brakes (sensor NaN/jump/speed, a declared sensor
+     missing, the device clock running backwards, left workspace, singular
+     configuration, consecutive missed deadlines, a stall with loop.on_stall =
+     \"stop\", passivity guard)
   5  interrupted by SIGINT/SIGTERM (brakes released)";
 
 /// An error with the exit code it should end the process with.

@@ -5,27 +5,32 @@
 //! `hapbrake-rt` ([`hapbrake_rt::Runner`]); this module is the command line around it:
 //!
 //! 1. load and resolve the configuration (`hapbrake-config`; on the sim backend with the
-//!    simulated device's overlay; exit 2 on any invalid value);
-//! 2. install the SIGINT/SIGTERM flag ([`hapbrake_rt::signal`]; a second Ctrl-C kills at
-//!    once);
+//!    simulated device's overlay; exit 2 on any invalid value). The backend's timeouts
+//!    are checked against the loop period ([`Setup::check_backend`]: the blind bound, the
+//!    rate against the board's watchdog or the drives' heartbeat consumer), and the log
+//!    path against the run's inputs ([`check_log_path`]: never the configuration or the
+//!    device; an existing file only with `--force`);
+//! 2. install the SIGINT/SIGTERM flags ([`hapbrake_rt::signal`]; a second Ctrl-C kills at
+//!    once): one for the loop, one that the driver checks inside its waits;
 //! 3. open the backend (exit 3 when it cannot be opened, with a hint);
 //! 4. open the log and hand the configuration's plain values to
-//!    [`hapbrake_rt::Runner::start`] (telemetry, logger thread, then SCHED_FIFO, mlockall,
-//!    CPU pinning), printing its warnings;
+//!    [`hapbrake_rt::Runner::start`] (telemetry — its size checked against the machine,
+//!    exit 2 naming `loop.log_buffer` — the logger thread, then SCHED_FIFO, mlockall, CPU
+//!    pinning), printing its warnings;
 //! 5. [`hapbrake_rt::Runner::run`]: configure → check → activate → loop → release +
 //!    deactivate, the log complete and flushed;
 //! 6. print the summary (`--json`: one JSON object on stdout, its keys in docs/cli.md),
 //!    exit with the code of the reason (docs/cli.md, "Exit codes").
 
 use std::fmt::Display;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 
 use hapbrake_config::{effective_toml, Overlay, Setup};
 use hapbrake_core::{AnyEnvironment, AnyKinematics, Controller, ControllerKind, Device};
 use hapbrake_rt::{
-    ClockKind, DeviceExpectation, LoopParams, RunConfig, RunReport, Runner, Schedule,
+    ClockKind, DeviceExpectation, LoopParams, RunConfig, RunReport, Runner, Schedule, StartError,
 };
 
 use crate::args::{controller_flag, controller_kind, ConfigArgs};
@@ -56,9 +61,13 @@ pub struct RunArgs {
     /// backend, until Ctrl-C on hardware.
     #[arg(long, value_name = "S", allow_negative_numbers = true)]
     pub duration: Option<f64>,
-    /// Write the per-tick CSV log here.
+    /// Write the per-tick CSV log here (a new file: an existing one only with --force;
+    /// never a file the run reads).
     #[arg(long, value_name = "FILE.csv")]
     pub log: Option<PathBuf>,
+    /// Let --log overwrite an existing file (never the configuration or the device).
+    #[arg(long)]
+    pub force: bool,
     /// Print one JSON summary object on stdout.
     #[arg(long)]
     pub json: bool,
@@ -142,7 +151,15 @@ pub fn execute(args: &RunArgs) -> Result<RunResult, CliError> {
         }
     }
     let ctrl = setup.build_controller()?;
+    setup.check_backend(&args.backend)?;
+    check_log_path(args, &setup)?;
     let stop = install_signal_flag()?;
+    let waits = hapbrake_rt::signal::wait_interrupt().map_err(|e| {
+        CliError::new(
+            ExitCode::Failure,
+            format!("cannot install the signal handler: {e}"),
+        )
+    })?;
     match &args.backend {
         Backend::Sim => {
             let sim = hapbrake_sim::Simulator::new(
@@ -164,7 +181,7 @@ pub fn execute(args: &RunArgs) -> Result<RunResult, CliError> {
                 .unwrap_or(10.0);
             let duration = args.duration.or(Some(default_duration));
             let dev = hapbrake_sim::SimDevice::new(sim);
-            drive(dev, &setup, ctrl, args, duration, &stop)
+            drive(dev, &setup, ctrl, args, duration, &stop, None)
         }
         Backend::Serial(path) => {
             let mut dev = hapbrake_hw::serial::SerialDevice::open(path, setup.serial.clone())
@@ -175,7 +192,8 @@ pub fn execute(args: &RunArgs) -> Result<RunResult, CliError> {
             for d in dev.diagnostics() {
                 eprintln!("hapbrake: warning: serial:{path}: {d}");
             }
-            drive(&mut dev, &setup, ctrl, args, args.duration, &stop)
+            dev.set_interrupt(Some(waits.clone()));
+            drive(&mut dev, &setup, ctrl, args, args.duration, &stop, Some(waits))
         }
         Backend::Can(iface) => {
             let bus = hapbrake_hw::can::socketcan::SocketCanBus::open(iface).map_err(|e| {
@@ -183,20 +201,76 @@ pub fn execute(args: &RunArgs) -> Result<RunResult, CliError> {
                 CliError::new(ExitCode::Device, format!("can:{iface}: {e}{hint}"))
             })?;
             let mut dev = hapbrake_hw::can::canopen::CanopenDevice::new(bus, setup.canopen.clone());
-            let r = drive(&mut dev, &setup, ctrl, args, args.duration, &stop);
+            let r = drive(&mut dev, &setup, ctrl, args, args.duration, &stop, None);
             canopen_warnings(&mut dev, r)
         }
         Backend::Slcan(path) => {
             let c = setup.canopen.clone();
-            let bus = hapbrake_hw::can::slcan::SlcanBus::open(path, c.bitrate).map_err(|e| {
+            let mut bus = hapbrake_hw::can::slcan::SlcanBus::open(path, c.bitrate).map_err(|e| {
                 let hint = crate::hints::device_open("slcan", path, &e);
                 CliError::new(ExitCode::Device, format!("slcan:{path}: {e}{hint}"))
             })?;
+            bus.set_interrupt(Some(waits.clone()));
             let mut dev = hapbrake_hw::can::canopen::CanopenDevice::new(bus, c);
-            let r = drive(&mut dev, &setup, ctrl, args, args.duration, &stop);
+            let r = drive(&mut dev, &setup, ctrl, args, args.duration, &stop, Some(waits));
             canopen_warnings(&mut dev, r)
         }
     }
+}
+
+/// Refuse a `--log` path that is an input of the run — the configuration file, the
+/// device (`serial:PATH`, `slcan:PATH`), an EDS of `[canopen.driveN]` — whatever
+/// `--force` says, and one that exists unless `--force` (exit 2). Files are compared by
+/// device and inode, so a link or another spelling of an input is caught too.
+pub fn check_log_path(args: &RunArgs, setup: &Setup) -> Result<(), CliError> {
+    use std::os::unix::fs::MetadataExt;
+    let Some(log) = &args.log else {
+        return Ok(());
+    };
+    let Ok(meta) = std::fs::metadata(log) else {
+        return Ok(());
+    };
+    let mut inputs: Vec<(&Path, String)> = Vec::new();
+    if let Some(c) = &args.cfg.config {
+        inputs.push((c.as_path(), "the configuration file (--config)".into()));
+    }
+    match &args.backend {
+        Backend::Serial(p) | Backend::Slcan(p) => {
+            inputs.push((Path::new(p), format!("the device (--backend {})", args.backend)))
+        }
+        Backend::Sim | Backend::Can(_) => {}
+    }
+    for (i, d) in [&setup.canopen.drive1, &setup.canopen.drive2]
+        .into_iter()
+        .enumerate()
+    {
+        if let Some(e) = &d.eds {
+            inputs.push((e.as_path(), format!("the EDS of canopen.drive{}", i + 1)));
+        }
+    }
+    for (path, what) in inputs {
+        if let Ok(m) = std::fs::metadata(path) {
+            if m.dev() == meta.dev() && m.ino() == meta.ino() {
+                return Err(CliError::new(
+                    ExitCode::Usage,
+                    format!(
+                        "--log {} is {what} of this run: refusing to overwrite an input; give the log another path",
+                        log.display()
+                    ),
+                ));
+            }
+        }
+    }
+    if !args.force {
+        return Err(CliError::new(
+            ExitCode::Usage,
+            format!(
+                "--log {} exists: refusing to overwrite it; give a new path, or add --force to overwrite it",
+                log.display()
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// SIGINT and SIGTERM raise the returned flag (see [`hapbrake_rt::signal`]).
@@ -240,7 +314,9 @@ fn canopen_warnings<B: hapbrake_hw::can::CanBus>(
 }
 
 /// Everything after the backend is open: telemetry, real-time setup, the session, the
-/// summary. `setup` must have a `[loop]` ([`Setup::realtime`]).
+/// summary. `setup` must have a `[loop]` ([`Setup::realtime`]). `wait_interrupt` is the
+/// flag the driver's waits check (given to it already), lowered before the final
+/// deactivate.
 pub fn drive<D>(
     mut dev: D,
     setup: &Setup,
@@ -248,6 +324,7 @@ pub fn drive<D>(
     args: &RunArgs,
     duration_s: Option<f64>,
     stop: &AtomicBool,
+    wait_interrupt: Option<Arc<AtomicBool>>,
 ) -> Result<RunResult, CliError>
 where
     D: Device + Link,
@@ -257,7 +334,7 @@ where
     let rate_hz = setup.rate_hz();
     let period_ns = (1e9 / rate_hz).round() as u64;
     let max_ticks = duration_s.map(|d| (d * rate_hz).round().max(1.0) as u64);
-    let log: Option<Box<dyn std::io::Write + Send>> = match &args.log {
+    let log: Option<Box<dyn hapbrake_rt::LogSink>> = match &args.log {
         Some(p) => Some(Box::new(std::fs::File::create(p).map_err(|e| {
             CliError::new(
                 ExitCode::Failure,
@@ -284,18 +361,27 @@ where
             schedule,
             limits: rt.limits,
             guard: setup.guard,
+            stall: rt.stall,
+            on_log_error: rt.on_log_error,
+            declared: hapbrake_core::SensorSet::NONE,
         },
         clock,
         rt: (!args.no_rt).then_some(rt.rt),
         log_buffer: rt.log_buffer,
         log,
+        wait_interrupt,
         environment: setup.environment,
         expect: DeviceExpectation {
             torque_limit: setup.config.brakes.torque_limit,
             counts_per_rev: setup.config.encoders.counts_per_rev,
         },
     })
-    .map_err(|e| CliError::new(ExitCode::Failure, format!("cannot start the logger: {e}")))?;
+    .map_err(|e| match e {
+        StartError::Buffer(b) => {
+            CliError::new(ExitCode::Usage, format!("{}: {b}", setup.layers.base()))
+        }
+        StartError::Logger(_) => CliError::new(ExitCode::Failure, e),
+    })?;
     for w in runner.warnings() {
         eprintln!("hapbrake: warning: {w}");
     }
@@ -304,12 +390,10 @@ where
     let (code, message) = outcome_message(&report, args, dev.link_facts());
     let mut exit = code;
     let mut message = message;
-    if let Some(e) = &report.log.io_error {
+    if let Some(m) = log_message(&report, args, &rt) {
         if exit == ExitCode::Success {
             exit = ExitCode::Failure;
         }
-        let p = args.log.as_ref().map(|p| p.display().to_string());
-        let m = format!("writing the log {} failed: {e}", p.unwrap_or_default());
         message = Some(match message {
             Some(prev) => format!("{prev}; {m}"),
             None => m,
@@ -337,6 +421,48 @@ where
         summary: crate::json_value(&summary)?,
         message,
     })
+}
+
+/// What went wrong with the log, in one clause naming the file: a write error (and
+/// whether the file was cut back to its last whole row, and what `loop.on_log_error` did),
+/// or a sink that stalled.
+fn log_message<E>(
+    run: &RunReport<E>,
+    args: &RunArgs,
+    rt: &hapbrake_config::Realtime,
+) -> Option<String> {
+    let path = args
+        .log
+        .as_ref()
+        .map(|p| p.display().to_string())
+        .unwrap_or_default();
+    let l = &run.log;
+    if l.stalled {
+        return Some(format!(
+            "the log {path} stalled: it accepted nothing for {} s (a pipe whose reader stopped?); {} rows reached it, the rest were not written",
+            hapbrake_rt::runner::LOG_STALL.as_secs_f64(),
+            l.written
+        ));
+    }
+    let e = l.io_error.as_ref()?;
+    let cut = match &l.cut_back {
+        Some(Ok(())) => "; the file was cut back to its last whole row".to_string(),
+        Some(Err(why)) => format!("; it ends in a partial row (it cannot be cut back: {why})"),
+        None => String::new(),
+    };
+    let policy = match run.session.reason {
+        hapbrake_rt::ExitReason::LogFailed => {
+            "; brakes released (loop.on_log_error = \"stop\")".to_string()
+        }
+        _ if rt.on_log_error == hapbrake_rt::OnLogError::Continue => {
+            "; the run went on without it (loop.on_log_error = \"continue\")".to_string()
+        }
+        _ => String::new(),
+    };
+    Some(format!(
+        "writing the log {path} failed: {e}; {} rows reached it{cut}{policy}",
+        l.written
+    ))
 }
 
 fn outcome_message<E: Display>(

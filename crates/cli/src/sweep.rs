@@ -7,17 +7,22 @@
 //! ```
 //!
 //! Any configuration key can be swept (`controller.delta_e_nd`, `brakes.time_constant_s`,
-//! `sim.hand.stiffness_n_m`, …): a `--set` whose value is `from..to:steps` is a range of
-//! `steps` values, linear or, with `--log-scale`, geometric (both ends of the same sign);
-//! several ranges give their Cartesian product, and `--controller` and `--ve-rate` may be
-//! comma-separated lists. Points run on all cores (rayon); a progress bar is drawn on
-//! stderr when it is a terminal. The result is a table of metrics, or with `--json` one
-//! JSON array with an object per point (`set`: the swept values, then the metrics).
+//! `sim.hand.stiffness_n_m`, …): a `--set` whose value is `from..to:steps[:lin|:log]` is a
+//! range of `steps` ≥ 2 values, linear (`:lin`, the default) or geometric (`:log`, both
+//! ends non-zero and of the same sign); each range has its own scale
+//! ([`hapbrake_config::Range`]). `--log-scale` is `:log` for a sweep with a single range
+//! and refused with several (it would make every range geometric, e.g. a physics rate of
+//! 25198.4 Hz). A range of one step is refused (it would silently be `from` alone: give the
+//! value instead). Several ranges give their Cartesian product, and `--controller` and
+//! `--ve-rate` may be comma-separated lists. Points run on all cores (rayon); a progress
+//! bar is drawn on stderr when it is a terminal. The result is a table of metrics, or
+//! with `--json` one JSON array with an object per point (`set`: the swept values, then
+//! the metrics).
 
 use std::io::IsTerminal;
 
 use clap::Args;
-use hapbrake_config::Range;
+use hapbrake_config::{Range, Scale};
 use hapbrake_core::ControllerKind;
 use hapbrake_sim::scenario::{Metrics, Scenario, ScenarioName};
 use hapbrake_sim::SimError;
@@ -49,11 +54,12 @@ pub struct SweepArgs {
     /// Simulated duration, s.
     #[arg(long, value_name = "S", allow_negative_numbers = true)]
     pub duration: Option<f64>,
-    /// The configuration; a `--set` whose value is `from..to:steps` is a range to sweep
-    /// (`hapbrake_config::Range`).
+    /// The configuration; a `--set` whose value is `from..to:steps[:lin|:log]` (steps ≥ 2)
+    /// is a range to sweep (`hapbrake_config::Range`).
     #[command(flatten)]
     pub cfg: ConfigArgs,
-    /// Space range values geometrically instead of linearly.
+    /// Space the values of the one range geometrically (`:log`); with several ranges give
+    /// the scale per range instead.
     #[arg(long)]
     pub log_scale: bool,
     /// Print one JSON array instead of a table.
@@ -79,11 +85,29 @@ pub fn points(args: &SweepArgs) -> Result<Vec<Point>, CliError> {
     let mut fixed = Vec::new();
     let mut ranges = Vec::new();
     for s in &args.cfg.set {
-        match Range::parse(s, args.log_scale)? {
-            Some(r) => ranges.push(r),
+        match Range::parse(s, Scale::Linear)? {
+            Some(_) => ranges.push(s),
             None => fixed.push(s.clone()),
         }
     }
+    if args.log_scale && ranges.len() > 1 {
+        return Err(CliError::new(
+            ExitCode::Usage,
+            format!(
+                "--log-scale with {} ranges would space every one geometrically: give the scale per range instead (from..to:steps:log or :lin)",
+                ranges.len()
+            ),
+        ));
+    }
+    let default = if args.log_scale {
+        Scale::Log
+    } else {
+        Scale::Linear
+    };
+    let ranges = ranges
+        .into_iter()
+        .filter_map(|s| Range::parse(s, default).transpose())
+        .collect::<Result<Vec<Range>, _>>()?;
     let kinds: Vec<Option<ControllerKind>> = if args.controller.is_empty() {
         vec![None]
     } else {

@@ -62,7 +62,7 @@ use std::path::Path;
 pub use effective::effective_toml;
 pub use error::{ConfigError, Location};
 pub use layers::{Layers, Overlay, PAPER_2007_NAME, PAPER_2007_TOML};
-pub use overrides::{Override, Overrides, Range, Source};
+pub use overrides::{Override, Overrides, Range, Scale, Source};
 pub use resolve::{resolve, Realtime, Setup};
 pub use schema::{Config, DeltaEnd};
 

@@ -7,7 +7,8 @@
 //! - [`Override`] / [`Overrides`]: `--set table.key=value` arguments and flags, parsed
 //!   once. The value is TOML (`1e7`, `[0.0, 0.2]`, `true`, `"two-link"`) and taken as a
 //!   string when it is not valid TOML (`two-link`).
-//! - [`Range`]: `--set key=from..to:steps` for `hapbrake sweep`.
+//! - [`Range`]: `--set key=from..to:steps[:lin|:log]` for `hapbrake sweep` (a scale per
+//!   range, at least 2 steps).
 //!
 //! Panic contract: nothing here panics on any argument text.
 
@@ -159,7 +160,7 @@ pub fn parse_value(raw: &str) -> toml_edit::Value {
     toml_edit::Value::from(raw)
 }
 
-/// A swept key of `hapbrake sweep`: `--set key=from..to:steps`.
+/// A swept key of `hapbrake sweep`: `--set key=from..to:steps[:lin|:log]`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Range {
     /// The configuration key.
@@ -168,11 +169,21 @@ pub struct Range {
     pub values: Vec<String>,
 }
 
+/// How the values of a [`Range`] are spaced.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Scale {
+    /// Evenly (`:lin`, the default).
+    Linear,
+    /// Geometrically (`:log`; both ends non-zero and of the same sign).
+    Log,
+}
+
 impl Range {
-    /// Parse `key=from..to:steps` (`None` when the value is not a range). The values are
-    /// linear, or geometric with `log_scale` (both ends of the same sign); integer ends
-    /// with an integer step give integers (for integer keys such as `sim.sensor.seed`).
-    pub fn parse(arg: &str, log_scale: bool) -> Result<Option<Range>, ConfigError> {
+    /// Parse `key=from..to:steps[:lin|:log]` (`None` when the value is not a range); a
+    /// range without its own scale gets `default`. A range has at least 2 steps (one
+    /// would silently be `from` alone). Integer ends with an integer step give integers
+    /// (for integer keys such as `sim.sensor.seed`).
+    pub fn parse(arg: &str, default: Scale) -> Result<Option<Range>, ConfigError> {
         let Some((key, value)) = arg.split_once('=') else {
             return Ok(None);
         };
@@ -185,7 +196,18 @@ impl Range {
         };
         let (b, n) = rest
             .split_once(':')
-            .ok_or_else(|| bad("a range is from..to:steps"))?;
+            .ok_or_else(|| bad("a range is from..to:steps[:lin|:log]"))?;
+        let (n, scale) = match n.split_once(':') {
+            None => (n, default),
+            Some((n, "lin")) => (n, Scale::Linear),
+            Some((n, "log")) => (n, Scale::Log),
+            Some((_, other)) => {
+                return Err(bad(&format!(
+                    "unknown scale `{other}`: a range is from..to:steps, from..to:steps:lin or from..to:steps:log"
+                )))
+            }
+        };
+        let log_scale = scale == Scale::Log;
         let from: f64 = a
             .trim()
             .parse()
@@ -195,24 +217,27 @@ impl Range {
             .trim()
             .parse()
             .map_err(|_| bad("`steps` is not a count"))?;
-        if !(1..=100_000).contains(&steps) || !from.is_finite() || !to.is_finite() {
-            return Err(bad("allowed 1 ≤ steps ≤ 100000 and finite ends"));
+        if steps < 2 {
+            return Err(bad(&format!(
+                "a range needs at least 2 steps ({steps} would use `from` only: give --set {}={} instead)",
+                key.trim(),
+                a.trim()
+            )));
+        }
+        if steps > 100_000 || !from.is_finite() || !to.is_finite() {
+            return Err(bad("allowed 2 ≤ steps ≤ 100000 and finite ends"));
         }
         if log_scale && (from == 0.0 || to == 0.0 || from.signum() != to.signum()) {
             return Err(bad(
-                "--log-scale needs both ends non-zero and of the same sign",
+                "a :log range needs both ends non-zero and of the same sign",
             ));
         }
         let integer = !log_scale
             && [a, b].iter().all(|s| !s.trim().contains(['.', 'e', 'E']))
-            && (steps == 1 || ((to - from) / (steps - 1) as f64).fract() == 0.0);
+            && ((to - from) / (steps - 1) as f64).fract() == 0.0;
         let values = (0..steps)
             .map(|i| {
-                let u = if steps == 1 {
-                    0.0
-                } else {
-                    i as f64 / (steps - 1) as f64
-                };
+                let u = i as f64 / (steps - 1) as f64;
                 let v = if log_scale {
                     from.signum() * (from.abs().ln() + u * (to.abs().ln() - from.abs().ln())).exp()
                 } else {
@@ -272,19 +297,26 @@ mod tests {
 
     #[test]
     fn ranges() {
-        let r = Range::parse("controller.delta_e_nd=-1e-2..-1e-6:5", true)
+        let r = Range::parse("controller.delta_e_nd=-1e-2..-1e-6:5", Scale::Log)
             .unwrap()
             .unwrap();
         assert_eq!(r.key, "controller.delta_e_nd");
         let v: Vec<f64> = r.values.iter().map(|s| s.parse().unwrap()).collect();
         assert!((v[0] + 1e-2).abs() < 1e-12 && (v[4] + 1e-6).abs() < 1e-15);
         assert!((v[2] + 1e-4).abs() < 1e-12);
-        let r = Range::parse("sim.sensor.seed=1..4:4", false)
+        let r = Range::parse("sim.sensor.seed=1..4:4", Scale::Linear)
             .unwrap()
             .unwrap();
         assert_eq!(r.values, ["1", "2", "3", "4"]);
-        assert!(Range::parse("a=1", false).unwrap().is_none());
-        assert!(Range::parse("a=1..2", false).is_err());
-        assert!(Range::parse("a=-1..1:3", true).is_err());
+        assert!(Range::parse("a=1", Scale::Linear).unwrap().is_none());
+        assert!(Range::parse("a=1..2", Scale::Linear).is_err());
+        assert!(Range::parse("a=-1..1:3", Scale::Log).is_err());
+        // the range's own scale wins over the default; one step is refused
+        let lin = Range::parse("a=1..3:3:lin", Scale::Log).unwrap().unwrap();
+        assert_eq!(lin.values, ["1", "2", "3"]);
+        let log = Range::parse("a=1..100:3:log", Scale::Linear).unwrap().unwrap();
+        assert_eq!(log.values, ["1", "10", "100"]);
+        assert!(Range::parse("a=1..2:1", Scale::Linear).is_err());
+        assert!(Range::parse("a=1..2:3:cubic", Scale::Linear).is_err());
     }
 }

@@ -18,7 +18,7 @@ use hapbrake_core::{
 use hapbrake_hw::can::canopen::CanopenConfig;
 use hapbrake_hw::serial::SerialConfig;
 use hapbrake_rt::sched::RtRequest;
-use hapbrake_rt::SafetyLimits;
+use hapbrake_rt::{Backend, OnLogError, SafetyLimits, StallPolicy};
 use hapbrake_sim::{DeviceModel, SimParams};
 
 use crate::blame;
@@ -68,10 +68,15 @@ pub struct Realtime {
     pub rt: RtRequest,
     /// Telemetry ring-buffer capacity, samples.
     pub log_buffer: usize,
+    /// What a stall of the host is, and what follows it (`loop.stall_periods`,
+    /// `loop.on_stall`).
+    pub stall: StallPolicy,
+    /// Whether a failed log ends the run (`loop.on_log_error`).
+    pub on_log_error: OnLogError,
 }
 
 /// Build the [`Setup`] of `config`, whose values came from `layers`.
-pub fn resolve(mut config: Config, layers: Layers) -> Result<Setup, ConfigError> {
+pub fn resolve(config: Config, layers: Layers) -> Result<Setup, ConfigError> {
     let inv = |e: Invalid| blame::invalid(&layers, e);
     config.kinematics.validate().map_err(inv)?;
     config.brakes.validate().map_err(inv)?;
@@ -142,16 +147,12 @@ pub fn resolve(mut config: Config, layers: Layers) -> Result<Setup, ConfigError>
     let realtime = config.rt.as_ref().map(|l| Realtime {
         limits: l.safety_limits(),
         busy_wait_us: l.busy_wait_us,
-        rt: RtRequest {
-            mlockall: l.mlockall,
-            fifo_priority: Some(l.sched_fifo_priority),
-            cpu: l.cpu,
-            cpu_dma_latency_zero: l.cpu_dma_latency_zero,
-        },
+        rt: l.rt_request(),
         log_buffer: l.log_buffer,
+        stall: l.stall_policy(),
+        on_log_error: l.on_log_error,
     });
-    let serial = config.serial.config();
-    config.serial = config.serial.filled();
+    let serial = config.serial.clone();
     Ok(Setup {
         kinematics,
         environment,
@@ -227,6 +228,22 @@ impl Setup {
                 },
             )
         })
+    }
+
+    /// The checks between a backend's settings and the loop period (issue 13: the blind
+    /// bound, the loop rate against the board's watchdog or the drives' consumer of the
+    /// host heartbeat): run before `backend` is opened; the error names the key to change
+    /// and where it was set.
+    pub fn check_backend(&self, backend: &Backend) -> Result<(), ConfigError> {
+        let period = std::time::Duration::from_secs_f64(self.period_s());
+        let r = match backend {
+            Backend::Sim => Ok(()),
+            Backend::Serial(_) => self.serial.check_timing(period),
+            Backend::Can(_) | Backend::Slcan(_) => {
+                hapbrake_hw::can::canopen::timing::check_timing(&self.canopen, period)
+            }
+        };
+        r.map_err(|e| blame::invalid(&self.layers, e))
     }
 
     /// The `[loop]` settings, which `command` (e.g. `hapbrake run`) needs.

@@ -22,7 +22,10 @@ pub const JOINTS: usize = 2;
 /// velocities in rad/s. Forces in N, torques in N·m.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
 pub struct Sensors {
-    /// Device timestamp of the sample, µs (monotonic, device clock; 0 if unknown).
+    /// Device timestamp of the sample, µs (the device's own clock, unwrapped; 0 if
+    /// unknown). It must never decrease: a clock that runs backwards makes every velocity
+    /// derived from it meaningless, and the plausibility checks reject it
+    /// ([`crate::plausibility::Implausible::TimeBackwards`]).
     pub timestamp_us: u64,
     /// Brake-shaft angles, rad.
     pub q: Vec2,
@@ -79,6 +82,23 @@ impl BrakeCommand {
     }
 }
 
+/// The optional sensors a device has.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct SensorSet {
+    /// A hand (shaft) torque sensor: [`Sensors::hand_torque`] is present on every tick.
+    pub hand_torque: bool,
+    /// A hand force sensor at the handle: [`Sensors::hand_force`] is present on every tick.
+    pub hand_force: bool,
+}
+
+impl SensorSet {
+    /// No optional sensor.
+    pub const NONE: SensorSet = SensorSet {
+        hand_torque: false,
+        hand_force: false,
+    };
+}
+
 /// What a device reports about itself at configuration.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DeviceInfo {
@@ -90,6 +110,9 @@ pub struct DeviceInfo {
     pub counts_per_rev: [u32; JOINTS],
     /// Maximum torque of each brake, N·m.
     pub torque_limit: [Real; JOINTS],
+    /// The optional sensors the device declares: each must then be in every sample (a
+    /// declared sensor missing from a sample is a fault, not a zero reading).
+    pub sensors: SensorSet,
 }
 
 /// The category of a device error, so that generic code can react to it.
@@ -108,6 +131,9 @@ pub enum ErrorKind {
     Incompatible,
     /// A sensor value is stale or implausible.
     Sensor,
+    /// A wait of the driver was cut short because the run is being stopped (SIGINT,
+    /// SIGTERM): not a fault of the device.
+    Interrupted,
     /// Anything else.
     Other,
 }

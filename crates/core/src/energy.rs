@@ -116,6 +116,17 @@ impl EnergyObserver {
         };
     }
 
+    /// Forget the motion history but keep the energies: the next [`observe`](Self::observe)
+    /// integrates nothing (no displacement is paired with a force that did not act over
+    /// it) and no force is in effect. For a loop that lost time (a stall of the host): the
+    /// increments assume one period T between ticks, which no longer held.
+    pub fn resync(&mut self) {
+        self.prev_x = None;
+        self.prev_force = Vec2::ZERO;
+        self.prev_normal = Vec2::ZERO;
+        self.last_power_n = 0.0;
+    }
+
     /// `E(n)`, J (eq. 11).
     pub fn energy(&self) -> Real {
         self.energy.value()

@@ -109,7 +109,9 @@ pub type Real = f32;
 pub use controller::{
     Controller, ControllerConfig, ControllerConfigBuilder, ControllerKind, StepFault, TickOutput,
 };
-pub use device::{BrakeCommand, Device, DeviceError, DeviceInfo, ErrorKind, Sensors, JOINTS};
+pub use device::{
+    BrakeCommand, Device, DeviceError, DeviceInfo, ErrorKind, SensorSet, Sensors, JOINTS,
+};
 pub use env::{
     AnyEnvironment, CircleWall, Contact, Environment, EnvironmentType, PlaneWall, SurfaceShape,
 };

@@ -1,9 +1,12 @@
 //! Sensor plausibility: could the device physically have produced this reading?
 //!
 //! A control loop must not brake on a reading that cannot be true: a NaN or infinite
-//! value (a driver bug, a broken cable read as garbage), a brake-shaft angle that moved
-//! further in one tick than the mechanism can (an encoder that skipped or wrapped), a
-//! shaft speed beyond the physical bound, or a handle outside the device's workspace.
+//! value (a driver bug, a broken cable read as garbage), a sensor the device declared
+//! that is missing from the sample (read as "no hand torque", the controller would brake
+//! on stick logic against a hand it cannot feel), a device clock that ran backwards (every
+//! velocity derived from it is meaningless), a brake-shaft angle that moved further in one
+//! tick than the mechanism can (an encoder that skipped or wrapped), a shaft speed beyond
+//! the physical bound, or a handle outside the device's workspace.
 //! These checks are pure functions of the sensors, the previous angle and the
 //! [`PlausibilityLimits`]; they live here, beside [`crate::guard`], so that a firmware runs
 //! exactly the checks the host's real-time loop (`hapbrake-rt`'s `SafetyMonitor`) runs.
@@ -32,7 +35,7 @@
 //!
 //! Panic contract: total, allocation-free, O(1) per call.
 
-use crate::{Real, Sensors};
+use crate::{Real, SensorSet, Sensors};
 use glam::Vec2;
 
 /// The bounds of a plausible reading.
@@ -92,18 +95,58 @@ pub enum Implausible {
         /// The handle position, m.
         position: Vec2,
     },
+    /// The device's clock went backwards between two samples.
+    TimeBackwards {
+        /// The previous sample's timestamp, µs.
+        from_us: u64,
+        /// This sample's timestamp, µs.
+        to_us: u64,
+    },
+    /// A sensor the device declared is missing from the sample.
+    SensorMissing {
+        /// Which: `"hand torque"` or `"hand force"`.
+        sensor: &'static str,
+    },
 }
 
 impl Implausible {
     /// A stable label: `sensor_not_finite`, `sensor_jump`, `sensor_speed`,
-    /// `left_workspace` (the `exit_reason` of `hapbrake run`).
+    /// `left_workspace`, `device_time_backwards`, `sensor_missing` (the `exit_reason` of
+    /// `hapbrake run`).
     pub fn as_str(&self) -> &'static str {
         match self {
             Implausible::NotFinite => "sensor_not_finite",
             Implausible::Jump { .. } => "sensor_jump",
             Implausible::Speed { .. } => "sensor_speed",
             Implausible::Workspace { .. } => "left_workspace",
+            Implausible::TimeBackwards { .. } => "device_time_backwards",
+            Implausible::SensorMissing { .. } => "sensor_missing",
         }
+    }
+}
+
+/// The first sensor of `declared` that `s` lacks.
+pub fn check_declared(declared: SensorSet, s: &Sensors) -> Result<(), Implausible> {
+    if declared.hand_torque && s.hand_torque.is_none() {
+        return Err(Implausible::SensorMissing {
+            sensor: "hand torque",
+        });
+    }
+    if declared.hand_force && s.hand_force.is_none() {
+        return Err(Implausible::SensorMissing {
+            sensor: "hand force",
+        });
+    }
+    Ok(())
+}
+
+/// A device timestamp `to_us` earlier than the previous `from_us` (equal is not judged
+/// here: a clock that stops is a stale sample, the driver's business).
+pub fn check_time(from_us: u64, to_us: u64) -> Result<(), Implausible> {
+    if to_us < from_us {
+        Err(Implausible::TimeBackwards { from_us, to_us })
+    } else {
+        Ok(())
     }
 }
 
@@ -156,21 +199,33 @@ pub fn check_workspace(p: Vec2, min: Vec2, max: Vec2) -> Result<(), Implausible>
     }
 }
 
-/// The per-tick checks with the one piece of history they need: the last plausible
-/// brake-shaft angles.
+/// The per-tick checks with the history they need (the last plausible brake-shaft angles
+/// and device timestamp) and the sensors the device declared.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Plausibility {
     limits: PlausibilityLimits,
+    declared: SensorSet,
     prev_q: Option<Vec2>,
+    prev_t: Option<u64>,
 }
 
 impl Plausibility {
-    /// Checks with no history (the first reading is not checked for a jump).
+    /// Checks with no history (the first reading is not checked for a jump) and no
+    /// declared optional sensor.
     pub const fn new(limits: PlausibilityLimits) -> Self {
         Plausibility {
             limits,
+            declared: SensorSet::NONE,
             prev_q: None,
+            prev_t: None,
         }
+    }
+
+    /// The same, requiring the sensors in `declared` on every reading (what the device
+    /// said it has, [`crate::DeviceInfo::sensors`]).
+    pub const fn with_declared(mut self, declared: SensorSet) -> Self {
+        self.declared = declared;
+        self
     }
 
     /// The limits.
@@ -181,19 +236,33 @@ impl Plausibility {
     /// Forget the previous reading (e.g. after the device was re-activated).
     pub fn reset(&mut self) {
         self.prev_q = None;
+        self.prev_t = None;
     }
 
-    /// Check one tick's sensors: finite, speeds within bound, no jump from the last
-    /// plausible reading. Only a plausible reading becomes the new reference for jumps.
+    /// Forget the previous angles but not the device time: after the loop lost time (a
+    /// stall of the host) a large but real motion is not a jump, and the clock still may
+    /// not run backwards.
+    pub fn resync(&mut self) {
+        self.prev_q = None;
+    }
+
+    /// Check one tick's sensors: finite, every declared sensor present, the device time
+    /// not running backwards, speeds within bound, no jump from the last plausible
+    /// reading. Only a plausible reading becomes the new reference.
     pub fn check_sensors(&mut self, s: &Sensors) -> Result<(), Implausible> {
         if !is_finite(s) {
             return Err(Implausible::NotFinite);
+        }
+        check_declared(self.declared, s)?;
+        if let Some(prev) = self.prev_t {
+            check_time(prev, s.timestamp_us)?;
         }
         check_speed(s.qdot, self.limits.max_qdot_rad_s)?;
         if let Some(prev) = self.prev_q {
             check_jump(prev, s.q, self.limits.max_q_jump_rad)?;
         }
         self.prev_q = Some(s.q);
+        self.prev_t = Some(s.timestamp_us);
         Ok(())
     }
 
@@ -252,6 +321,44 @@ mod tests {
             Err(Implausible::Workspace { .. })
         ));
         assert!(m.check_position(Vec2::new(Real::NAN, 0.0)).is_err());
+    }
+
+    #[test]
+    fn a_declared_sensor_must_be_there_and_time_must_not_run_backwards() {
+        let declared = SensorSet {
+            hand_torque: true,
+            hand_force: false,
+        };
+        let mut m = Plausibility::new(PlausibilityLimits::DEFAULT).with_declared(declared);
+        let at = |t: u64, torque: Option<Vec2>| Sensors {
+            timestamp_us: t,
+            hand_torque: torque,
+            ..Sensors::default()
+        };
+        assert_eq!(m.check_sensors(&at(1000, Some(Vec2::ZERO))), Ok(()));
+        assert_eq!(
+            m.check_sensors(&at(2000, None)),
+            Err(Implausible::SensorMissing {
+                sensor: "hand torque"
+            })
+        );
+        // the same clock value again is a stale sample (the driver's), not backwards
+        assert_eq!(m.check_sensors(&at(1000, Some(Vec2::ZERO))), Ok(()));
+        assert_eq!(
+            m.check_sensors(&at(999, Some(Vec2::ZERO))),
+            Err(Implausible::TimeBackwards {
+                from_us: 1000,
+                to_us: 999
+            })
+        );
+        // the rejected reading is not the new reference, and a resync keeps the time
+        m.resync();
+        assert!(m.check_sensors(&at(998, Some(Vec2::ZERO))).is_err());
+        m.reset();
+        assert_eq!(m.check_sensors(&at(5, Some(Vec2::ZERO))), Ok(()));
+        // nothing declared: absence is fine
+        let mut none = Plausibility::new(PlausibilityLimits::DEFAULT);
+        assert_eq!(none.check_sensors(&at(0, None)), Ok(()));
     }
 
     #[test]

@@ -11,7 +11,8 @@
 //!   check and the bus probe. The `serde` feature makes [`can::canopen::CanopenConfig`]
 //!   (de)serialisable: the schema of a configuration's `[canopen]` section.
 //! - `serial` (with `std`): [`serial::SerialDevice`], the board protocol over a serial
-//!   port, implementing [`hapbrake_core::Device`].
+//!   port, implementing [`hapbrake_core::Device`]; [`serial::SerialConfig`] is its
+//!   settings and, with `serde`, the schema of a configuration's `[serial]` section.
 //!
 //! Build with `default-features = false` for a firmware: only the codecs and session
 //! state machines remain, and the crate is `#![no_std]`.

@@ -7,14 +7,29 @@
 //! or interrupted read is not an error: the deadline decides. End of file (the other end
 //! hung up) and every other I/O error end the wait with a [`PortError`] that says what
 //! was being done.
+//!
+//! A deadline that has already passed when the buffer runs dry still gets **one** short
+//! read (the 50 µs minimum): a process that was paused (a stalled VM) must find the bytes
+//! that arrived meanwhile instead of calling them late; only one, so that a stream of
+//! garbage cannot keep a wait going past its deadline.
+//!
+//! With an interrupt flag ([`RxBuffer::set_interrupt`]) every read waits at most
+//! [`INTERRUPT_SLICE`] and the flag is checked between reads: once it is raised (SIGINT,
+//! SIGTERM) the wait ends with a [`PortError`] of kind [`io::ErrorKind::Interrupted`]
+//! within a slice, whatever the deadline.
 
 use std::io;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use serialport::SerialPort;
 
 /// The shortest read timeout set, so that an almost-due deadline still reads once.
 const MIN_WAIT: Duration = Duration::from_micros(50);
+
+/// The longest single read while an interrupt flag is set: the flag is seen within this.
+pub const INTERRUPT_SLICE: Duration = Duration::from_millis(1);
 
 /// An I/O error of the receive loop.
 #[derive(Debug)]
@@ -31,6 +46,9 @@ pub struct RxBuffer<const N: usize> {
     buf: [u8; N],
     pos: usize,
     len: usize,
+    interrupt: Option<Arc<AtomicBool>>,
+    /// The passed deadline that already had its one last read.
+    drained: Option<Instant>,
 }
 
 impl<const N: usize> RxBuffer<N> {
@@ -40,7 +58,15 @@ impl<const N: usize> RxBuffer<N> {
             buf: [0; N],
             pos: 0,
             len: 0,
+            interrupt: None,
+            drained: None,
         }
+    }
+
+    /// End every wait early once `flag` is raised (see the module docs); `None`: waits
+    /// run to their deadline.
+    pub fn set_interrupt(&mut self, flag: Option<Arc<AtomicBool>>) {
+        self.interrupt = flag;
     }
 
     /// Forget what was received and not yet handed out.
@@ -64,15 +90,31 @@ impl<const N: usize> RxBuffer<N> {
                     return Ok(b);
                 }
             }
+            if self
+                .interrupt
+                .as_ref()
+                .is_some_and(|f| f.load(Ordering::Relaxed))
+            {
+                return Err(PortError {
+                    during: "waiting",
+                    source: io::Error::new(io::ErrorKind::Interrupted, "interrupted by a signal"),
+                });
+            }
             let now = Instant::now();
             if now >= deadline {
-                return Ok(None);
+                if self.drained == Some(deadline) {
+                    return Ok(None);
+                }
+                self.drained = Some(deadline);
             }
-            port.set_timeout((deadline - now).max(MIN_WAIT))
-                .map_err(|e| PortError {
-                    during: "setting the read timeout",
-                    source: e.into(),
-                })?;
+            let mut wait = deadline.saturating_duration_since(now).max(MIN_WAIT);
+            if self.interrupt.is_some() {
+                wait = wait.min(INTERRUPT_SLICE);
+            }
+            port.set_timeout(wait).map_err(|e| PortError {
+                during: "setting the read timeout",
+                source: e.into(),
+            })?;
             match port.read(&mut self.buf) {
                 Ok(0) => {
                     return Err(PortError {
@@ -121,6 +163,31 @@ mod tests {
         let d = t0 + Duration::from_millis(20);
         assert!(rx.next_byte(&mut a, d).unwrap().is_none());
         assert!(Instant::now() >= d, "returned before the deadline");
+        // a deadline long past (a paused process): what arrived is still read, once
+        b.write_all(b"late").unwrap();
+        std::thread::sleep(Duration::from_millis(5));
+        let past = Instant::now() - Duration::from_millis(3);
+        let mut got = Vec::new();
+        while let Some(x) = rx.next_byte(&mut a, past).unwrap() {
+            got.push(x);
+        }
+        assert_eq!(got, b"late");
+        // an interrupt ends a long wait within a slice
+        let flag = Arc::new(AtomicBool::new(false));
+        rx.set_interrupt(Some(flag.clone()));
+        let f = flag.clone();
+        let raiser = std::thread::spawn(move || {
+            std::thread::sleep(Duration::from_millis(30));
+            f.store(true, Ordering::Relaxed);
+        });
+        let t0 = Instant::now();
+        let e = rx
+            .next_byte(&mut a, t0 + Duration::from_secs(20))
+            .unwrap_err();
+        assert_eq!(e.source.kind(), io::ErrorKind::Interrupted);
+        assert!(t0.elapsed() < Duration::from_secs(10), "{:?}", t0.elapsed());
+        raiser.join().unwrap();
+        rx.set_interrupt(None);
         b.write_all(b"x").unwrap();
         rx.clear();
         assert_eq!(rx.next_byte(&mut a, soon()).unwrap(), Some(b'x'));

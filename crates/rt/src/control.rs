@@ -11,7 +11,24 @@
 //! 5. one [`Sample`] goes to the ring buffer (or is counted as dropped);
 //! 6. `d_{k+1} = d_k + T` ([`Schedule::Absolute`]), or `wake_k + T`
 //!    ([`Schedule::Relative`], the naive loop). A late loop is not re-phased: the next
-//!    tick runs at once, and a stall of `max_consecutive_misses` periods is a fault.
+//!    tick runs at once, and `max_consecutive_misses` missed deadlines in a row (a loop
+//!    that keeps running slow) are a fault.
+//!
+//! **A stall of the host** is different: a tick that wakes [`StallPolicy::periods`] or
+//! more periods after its deadline (a paused VM, a descheduled process) says nothing about
+//! the device. That tick still reads (the sample is logged) but its command is the
+//! release: the controller's state is as old as the pause. Then, by [`OnStall`]: `Stop`
+//! ends the run ([`Fault::Stall`]); `Resume` re-synchronises the controller
+//! ([`Controller::resync`]: observers, velocity, the held virtual environment) and the
+//! sensor history, and re-phases the deadlines to the stall tick's wake-up, so that no
+//! burst of catch-up ticks follows; the stall is counted ([`LoopOutcome::stalls`]). The
+//! stall tick counts as one missed deadline; a device that is merely slow still misses
+//! every deadline, stall or not, and ends as `max_consecutive_misses`.
+//!
+//! Two more reasons end the loop before a tick touches the device: the stop flag
+//! (SIGINT/SIGTERM, [`ExitReason::Interrupted`]) and, with [`OnLogError::Stop`], a log
+//! that could not be written ([`ExitReason::LogFailed`]). A read that a signal cut short
+//! (a driver error of kind [`ErrorKind::Interrupted`]) ends as `Interrupted` too.
 //!
 //! On a fault the loop writes `RELEASE` at once, logs the faulting tick's sample and
 //! returns. Nothing in the loop allocates, locks or does I/O other than the device's.
@@ -20,8 +37,10 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use hapbrake_core::guard::{GuardAction, GuardConfig, GuardStats, PassivityGuard};
 use hapbrake_core::{
-    BrakeCommand, Controller, Device, DeviceError, Environment, Kinematics, TickOutput, Vec2,
+    BrakeCommand, Controller, Device, DeviceError, Environment, ErrorKind, Kinematics, SensorSet,
+    TickOutput, Vec2,
 };
+use serde::{Deserialize, Serialize};
 
 use crate::clock::Clock;
 use crate::safety::{Fault, Phase, SafetyLimits, SafetyMonitor};
@@ -38,6 +57,66 @@ pub enum Schedule {
     Relative,
 }
 
+/// What follows a stall of the host (`loop.on_stall`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum OnStall {
+    /// Re-synchronise the controller and go on (the stall is counted).
+    Resume,
+    /// End the run ([`Fault::Stall`], exit 4).
+    Stop,
+}
+
+impl OnStall {
+    /// `resume`, `stop`.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            OnStall::Resume => "resume",
+            OnStall::Stop => "stop",
+        }
+    }
+}
+
+/// What a stall of the host is, and what follows it (see the module docs).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct StallPolicy {
+    /// A tick that wakes this many periods or more after its deadline is a stall (0: no
+    /// stall detection).
+    pub periods: u32,
+    /// What follows.
+    pub action: OnStall,
+}
+
+impl Default for StallPolicy {
+    /// 5 periods, resume (the shipped configuration's).
+    fn default() -> Self {
+        StallPolicy {
+            periods: 5,
+            action: OnStall::Resume,
+        }
+    }
+}
+
+/// What a failing log does to the run (`loop.on_log_error`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum OnLogError {
+    /// Release the brakes and end the run ([`ExitReason::LogFailed`], exit 1).
+    Stop,
+    /// Go on without the log (the run's exit status is 1 at its end).
+    Continue,
+}
+
+impl OnLogError {
+    /// `stop`, `continue`.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            OnLogError::Stop => "stop",
+            OnLogError::Continue => "continue",
+        }
+    }
+}
+
 /// Parameters of the loop.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LoopParams {
@@ -52,6 +131,31 @@ pub struct LoopParams {
     /// The passivity guard (core's `PassivityGuard`): `None` off; in `Monitor` mode it
     /// counts brake-power and energy violations, in `Release` mode a violation is a fault.
     pub guard: Option<GuardConfig>,
+    /// What a stall of the host is and what follows it.
+    pub stall: StallPolicy,
+    /// Whether a failed log ends the run.
+    pub on_log_error: OnLogError,
+    /// The optional sensors the device declared: each must be in every sample
+    /// ([`run_session`](crate::run_session) sets this from the device's
+    /// `DeviceInfo::sensors`; for [`run_loop`] alone, give what the device has).
+    pub declared: SensorSet,
+}
+
+impl Default for LoopParams {
+    /// 1 kHz until stopped, absolute deadlines, the default safety bounds and stall policy,
+    /// no guard, a failed log stops the run, no declared sensors.
+    fn default() -> Self {
+        LoopParams {
+            period_ns: 1_000_000,
+            max_ticks: None,
+            schedule: Schedule::Absolute,
+            limits: SafetyLimits::default(),
+            guard: None,
+            stall: StallPolicy::default(),
+            on_log_error: OnLogError::Stop,
+            declared: SensorSet::NONE,
+        }
+    }
 }
 
 /// Why the loop (or the session) ended.
@@ -65,6 +169,8 @@ pub enum ExitReason {
     Fault(Fault),
     /// The device does not match the configuration (see [`SessionReport::incompatible`](crate::SessionReport::incompatible)).
     Incompatible,
+    /// The log could not be written and [`OnLogError::Stop`] released the brakes.
+    LogFailed,
 }
 
 impl ExitReason {
@@ -75,6 +181,7 @@ impl ExitReason {
             ExitReason::Interrupted => "interrupted",
             ExitReason::Fault(f) => f.reason(),
             ExitReason::Incompatible => "incompatible_device",
+            ExitReason::LogFailed => "log_error",
         }
     }
 }
@@ -108,6 +215,10 @@ pub struct LoopOutcome<E> {
     pub contact_ticks: u64,
     /// What the passivity guard saw (`None` when it was off).
     pub guard: Option<GuardStats>,
+    /// Stalls of the host (ticks that woke [`StallPolicy::periods`] or more late).
+    pub stalls: u64,
+    /// The longest stall, ns (how late its tick woke).
+    pub max_stall_ns: u64,
 }
 
 /// The torque actually written by a command, N·m.
@@ -156,8 +267,12 @@ where
         min_energy: f32::INFINITY,
         contact_ticks: 0,
         guard: None,
+        stalls: 0,
+        max_stall_ns: 0,
     };
     let mut guard = params.guard.map(PassivityGuard::new);
+    safety.declare(params.declared);
+    let stall_ns = u64::from(params.stall.periods).saturating_mul(period);
     loop {
         if params.max_ticks.is_some_and(|m| o.ticks >= m) {
             o.reason = ExitReason::Completed;
@@ -171,11 +286,23 @@ where
             let interval = wake.saturating_sub(o.last_wake_ns);
             stats.period_error.record(interval.abs_diff(period));
         }
-        if stop.load(Ordering::Relaxed) {
-            o.reason = ExitReason::Interrupted;
+        let before_tick = if stop.load(Ordering::Relaxed) {
+            Some(ExitReason::Interrupted)
+        } else if params.on_log_error == OnLogError::Stop && tx.sink_failed() {
+            Some(ExitReason::LogFailed)
+        } else {
+            None
+        };
+        if let Some(reason) = before_tick {
+            o.reason = reason;
             let _ = dev.write(&BrakeCommand::RELEASE);
             o.end_ns = wake;
             break;
+        }
+        let stalled = stall_ns > 0 && lateness >= stall_ns;
+        if stalled {
+            o.stalls += 1;
+            o.max_stall_ns = o.max_stall_ns.max(lateness);
         }
         o.ticks += 1;
         o.last_wake_ns = wake;
@@ -184,11 +311,16 @@ where
         let sensors = match dev.read() {
             Ok(s) => s,
             Err(e) => {
-                o.reason = ExitReason::Fault(Fault::Device {
-                    phase: Phase::Read,
-                    kind: e.kind(),
-                });
-                o.device_error = Some(e);
+                o.reason = if e.kind() == ErrorKind::Interrupted {
+                    ExitReason::Interrupted
+                } else {
+                    let kind = e.kind();
+                    o.device_error = Some(e);
+                    ExitReason::Fault(Fault::Device {
+                        phase: Phase::Read,
+                        kind,
+                    })
+                };
                 let _ = dev.write(&BrakeCommand::RELEASE);
                 o.end_ns = clock.now();
                 break;
@@ -201,7 +333,13 @@ where
             .check_sensors(&sensors)
             .and_then(|()| safety.check_output(&out))
             .err();
-        if let (Some(g), None) = (guard.as_mut(), fault) {
+        if stalled && fault.is_none() && params.stall.action == OnStall::Stop {
+            fault = Some(Fault::Stall {
+                late_ns: lateness,
+                periods: params.stall.periods,
+            });
+        }
+        if let (Some(g), None, false) = (guard.as_mut(), fault, stalled) {
             if let Some(v) = g.check(&mut out, sensors.qdot) {
                 if params
                     .guard
@@ -211,7 +349,8 @@ where
                 }
             }
         }
-        let command = if fault.is_some() {
+        // a stall tick releases: the controller's state is as old as the pause
+        let command = if fault.is_some() || stalled {
             BrakeCommand::RELEASE
         } else {
             out.command
@@ -270,6 +409,13 @@ where
             o.reason = ExitReason::Fault(f);
             let _ = dev.write(&BrakeCommand::RELEASE);
             break;
+        }
+        if stalled {
+            // OnStall::Resume (Stop ended above): start afresh from the next sample, and
+            // re-phase the deadlines so that no burst of catch-up ticks follows
+            ctrl.resync();
+            safety.resync();
+            deadline = wake;
         }
         deadline = match params.schedule {
             Schedule::Absolute => deadline.saturating_add(period),

@@ -25,7 +25,7 @@
 //!   `/dev/cpu_dma_latency` are requested and, where refused, reported as one-line
 //!   warnings ([`sched`]).
 //!
-//! Modules: [`backend`] (the names of the devices a run drives), [`clock`] (the [`Clock`] trait: absolute sleeps with a busy-wait, a mock, the
+//! Modules: [`config`] (the `[loop]` table's schema, defaults and checks), [`backend`] (the names of the devices a run drives), [`clock`] (the [`Clock`] trait: absolute sleeps with a busy-wait, a mock, the
 //! naive loop), [`control`] (the loop), [`session`] (the lifecycle), [`safety`],
 //! [`telemetry`] (the ring buffer and the CSV logger), [`stats`] (preallocated
 //! histograms), [`sched`], [`signal`] (SIGINT/SIGTERM), [`runner`] (all of it wired),
@@ -53,7 +53,7 @@
 //!     max_ticks: Some(100),
 //!     schedule: Schedule::Absolute,
 //!     limits: SafetyLimits::default(),
-//!     guard: None,
+//!     ..LoopParams::default()
 //! };
 //! let (mut tx, _rx, _dropped) = channel(128);
 //! let mut stats = TimingStats::default();
@@ -71,6 +71,7 @@
 
 pub mod backend;
 pub mod clock;
+pub mod config;
 pub mod control;
 pub mod runner;
 pub mod safety;
@@ -83,10 +84,15 @@ pub mod telemetry;
 
 pub use backend::Backend;
 pub use clock::{Clock, MockClock, MonotonicClock, NaiveSleepClock};
-pub use control::{run_loop, ExitReason, LoopOutcome, LoopParams, Schedule};
-pub use runner::{ClockKind, DeviceExpectation, RunConfig, RunReport, Runner};
+pub use config::{GuardMode, LoopConfig};
+pub use control::{
+    run_loop, ExitReason, LoopOutcome, LoopParams, OnLogError, OnStall, Schedule, StallPolicy,
+};
+pub use runner::{ClockKind, DeviceExpectation, RunConfig, RunReport, Runner, StartError};
 pub use safety::{Fault, Phase, SafetyLimits, SafetyMonitor};
 pub use session::{check_device, run_session, SessionReport, State};
 pub use stats::{Histogram, Quantiles, TimingStats};
 pub use summary::RunSummary;
-pub use telemetry::{channel, spawn_logger, LoggerOptions, LoggerReport, Sample, TelemetryTx};
+pub use telemetry::{
+    channel, spawn_logger, try_channel, LogSink, LoggerOptions, LoggerReport, Sample, TelemetryTx,
+};

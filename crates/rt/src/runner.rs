@@ -10,23 +10,51 @@
 //!    refused requests become [`Runner::warnings`], which the caller can show before the
 //!    loop starts;
 //! 2. [`Runner::run`]: [`run_session`] (configure → check → activate → loop → release +
-//!    deactivate) on the chosen clock, then join the logger, so that the log is complete
-//!    and flushed when [`RunReport`] is returned ([`RunReport::summary`]: what to report).
+//!    deactivate) on the chosen clock, then wait for the logger, so that the log is
+//!    complete and flushed when [`RunReport`] is returned ([`RunReport::summary`]: what to
+//!    report). The wait is bounded: a logger whose sink accepts nothing for
+//!    [`LOG_STALL`] (a pipe whose reader stopped), or that is still writing after
+//!    [`LOG_DRAIN_MAX`], or a stop flag raised while waiting, ends the wait; the report
+//!    then says the log stalled ([`LoggerReport::stalled`]) and counts what reached it.
+//!
+//! A driver's waits can be cut short by SIGINT/SIGTERM ([`RunConfig::wait_interrupt`],
+//! the flag [`crate::signal::wait_interrupt`] raises): the runner lowers that flag again
+//! just before the final `deactivate`, so that the release's own confirmation is waited
+//! for (a second signal still ends the process at once).
 
-use std::io::{self, Write};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::thread::JoinHandle;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
-use hapbrake_core::{AnyEnvironment, Controller, Device, DeviceInfo, Environment, Kinematics};
+use hapbrake_core::{
+    AnyEnvironment, BrakeCommand, Controller, Device, DeviceInfo, Environment, Kinematics, Sensors,
+};
 
 use crate::clock::{MonotonicClock, NaiveSleepClock};
 use crate::control::LoopParams;
 use crate::sched::{self, RtGuard, RtRequest, RtStatus};
 use crate::session::{check_device, run_session, SessionReport};
 use crate::stats::TimingStats;
-use crate::telemetry::{self, LoggerOptions, LoggerReport, TelemetryTx};
+use crate::telemetry::{
+    self, CapacityError, LogProgress, LogSink, LoggerOptions, LoggerReport, TelemetryTx,
+};
+
+/// The logger is given up on when its sink accepted nothing for this long.
+pub const LOG_STALL: Duration = Duration::from_secs(1);
+/// ... or when it is still writing this long after the loop ended.
+pub const LOG_DRAIN_MAX: Duration = Duration::from_secs(30);
+
+/// Why a run could not be set up.
+#[derive(Debug, thiserror::Error)]
+pub enum StartError {
+    /// `log_buffer` does not fit the machine.
+    #[error("{0}")]
+    Buffer(#[from] CapacityError),
+    /// The logger thread could not be started.
+    #[error("cannot start the logger: {0}")]
+    Logger(std::io::Error),
+}
 
 /// Which clock the loop sleeps on.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -59,10 +87,15 @@ pub struct RunConfig {
     pub clock: ClockKind,
     /// The real-time requests (`None`: ask for nothing, e.g. `--no-rt`).
     pub rt: Option<RtRequest>,
-    /// Capacity of the telemetry ring buffer, samples.
+    /// Capacity of the telemetry ring buffer, samples (checked against the machine:
+    /// [`telemetry::check_capacity`]).
     pub log_buffer: usize,
     /// The CSV log (`None`: samples are counted, not written).
-    pub log: Option<Box<dyn Write + Send>>,
+    pub log: Option<Box<dyn LogSink>>,
+    /// The flag that cuts a driver's waits short ([`crate::signal::wait_interrupt`]; the
+    /// same flag given to the driver, e.g. `SerialDevice::set_interrupt`), lowered before
+    /// the final `deactivate`. `None`: the driver's waits are not interruptible.
+    pub wait_interrupt: Option<Arc<AtomicBool>>,
     /// The virtual environment, for the log's `contact` column.
     pub environment: AnyEnvironment,
     /// What the device must match; checked after `configure`, before `activate`.
@@ -100,7 +133,9 @@ pub struct Runner {
     expect: DeviceExpectation,
     tx: TelemetryTx,
     dropped: Arc<AtomicU64>,
+    progress: Arc<LogProgress>,
     logger: JoinHandle<LoggerReport>,
+    wait_interrupt: Option<Arc<AtomicBool>>,
     stats: TimingStats,
     rt_status: RtStatus,
     _rt_guard: RtGuard,
@@ -108,13 +143,16 @@ pub struct Runner {
 
 impl Runner {
     /// Allocate the telemetry, spawn the logger, then apply the real-time requests to the
-    /// calling thread. Fails only when the logger thread cannot be started.
-    pub fn start(cfg: RunConfig) -> io::Result<Runner> {
-        let (tx, consumer, dropped) = telemetry::channel(cfg.log_buffer);
+    /// calling thread. Fails when the ring buffer does not fit the machine or the logger
+    /// thread cannot be started.
+    pub fn start(cfg: RunConfig) -> Result<Runner, StartError> {
+        let (tx, consumer, dropped) = telemetry::try_channel(cfg.log_buffer)?;
+        let progress = tx.progress();
         let logger = telemetry::spawn_logger(
             consumer,
-            LoggerOptions::new(cfg.log, cfg.environment, dropped.clone()),
-        )?;
+            LoggerOptions::new(cfg.log, cfg.environment, dropped.clone(), &tx),
+        )
+        .map_err(StartError::Logger)?;
         let stats = TimingStats::default();
         let (rt_status, rt_guard) = match &cfg.rt {
             Some(req) => sched::apply(req),
@@ -126,7 +164,9 @@ impl Runner {
             expect: cfg.expect,
             tx,
             dropped,
+            progress,
             logger,
+            wait_interrupt: cfg.wait_interrupt,
             stats,
             rt_status,
             _rt_guard: rt_guard,
@@ -155,6 +195,11 @@ impl Runner {
         let check =
             |info: &DeviceInfo| check_device(info, expect.torque_limit, expect.counts_per_rev);
         let wall = Instant::now();
+        let mut dev = ConfirmRelease {
+            dev,
+            wait_interrupt: self.wait_interrupt.clone(),
+        };
+        let dev = &mut dev;
         let (params, tx, stats) = (&self.params, &mut self.tx, &mut self.stats);
         let session = match self.clock {
             ClockKind::NaiveSleep => {
@@ -171,10 +216,7 @@ impl Runner {
         let wall_s = wall.elapsed().as_secs_f64();
         let log_samples = self.tx.pushed();
         drop(self.tx);
-        let log = self.logger.join().unwrap_or_else(|_| LoggerReport {
-            io_error: Some(io::Error::other("the logger thread panicked")),
-            ..LoggerReport::default()
-        });
+        let log = await_logger(self.logger, &self.progress, stop);
         RunReport {
             params: self.params,
             clock: self.clock,
@@ -186,5 +228,69 @@ impl Runner {
             log_dropped: self.dropped.load(Ordering::Relaxed),
             log,
         }
+    }
+}
+
+/// Wait for the logger to drain and flush, bounded (see the module docs): the report, or
+/// what the progress says when it was given up on.
+fn await_logger(
+    logger: JoinHandle<LoggerReport>,
+    progress: &LogProgress,
+    stop: &AtomicBool,
+) -> LoggerReport {
+    let t0 = Instant::now();
+    let stop_before = stop.load(Ordering::Relaxed);
+    let mut bytes = progress.bytes.load(Ordering::Relaxed);
+    let mut since = Instant::now();
+    while !logger.is_finished() {
+        std::thread::sleep(Duration::from_millis(2));
+        let b = progress.bytes.load(Ordering::Relaxed);
+        if b != bytes {
+            bytes = b;
+            since = Instant::now();
+        }
+        let signalled = !stop_before && stop.load(Ordering::Relaxed);
+        if since.elapsed() >= LOG_STALL || t0.elapsed() >= LOG_DRAIN_MAX || signalled {
+            // the thread is left blocked in its write; the process exit ends it
+            return LoggerReport {
+                written: progress.rows.load(Ordering::Relaxed),
+                stalled: true,
+                ..LoggerReport::default()
+            };
+        }
+    }
+    logger.join().unwrap_or_else(|_| LoggerReport {
+        io_error: Some(std::io::Error::other("the logger thread panicked")),
+        written: progress.rows.load(Ordering::Relaxed),
+        ..LoggerReport::default()
+    })
+}
+
+/// The device as the session sees it: the driver's waits stop being interruptible just
+/// before the final `deactivate`, which must see the release confirmed.
+struct ConfirmRelease<'a, D> {
+    dev: &'a mut D,
+    wait_interrupt: Option<Arc<AtomicBool>>,
+}
+
+impl<D: Device> Device for ConfirmRelease<'_, D> {
+    type Error = D::Error;
+    fn configure(&mut self) -> Result<DeviceInfo, D::Error> {
+        self.dev.configure()
+    }
+    fn activate(&mut self) -> Result<(), D::Error> {
+        self.dev.activate()
+    }
+    fn read(&mut self) -> Result<Sensors, D::Error> {
+        self.dev.read()
+    }
+    fn write(&mut self, command: &BrakeCommand) -> Result<(), D::Error> {
+        self.dev.write(command)
+    }
+    fn deactivate(&mut self) -> Result<(), D::Error> {
+        if let Some(f) = &self.wait_interrupt {
+            f.store(false, Ordering::Relaxed);
+        }
+        self.dev.deactivate()
     }
 }

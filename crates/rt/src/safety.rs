@@ -4,13 +4,13 @@
 //! ([`hapbrake_core::plausibility`]: NaN, implausible jumps and speeds, the workspace) on
 //! each tick's sensors and the controller's position, turns the faults core reports in a
 //! [`TickOutput`] (singular configuration, missing hand force) into [`Fault`]s, and adds
-//! what only a loop can see: consecutive missed deadlines. Every check is O(1),
+//! what only a loop can see: consecutive missed deadlines and stalls of the host. Every check is O(1),
 //! allocation-free, and returns a [`Fault`] that makes the loop release the brakes and
 //! stop.
 
 use hapbrake_core::guard::Violation;
 use hapbrake_core::plausibility::{Implausible, Plausibility, PlausibilityLimits};
-use hapbrake_core::{ErrorKind, Sensors, StepFault, TickOutput, Vec2};
+use hapbrake_core::{ErrorKind, SensorSet, Sensors, StepFault, TickOutput, Vec2};
 
 /// Bounds of the safety checks (the `[loop]` table of the configuration).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -108,6 +108,13 @@ pub enum Fault {
         /// How many in a row.
         consecutive: u32,
     },
+    /// The host stalled and `loop.on_stall = "stop"`.
+    Stall {
+        /// How late the tick woke, ns.
+        late_ns: u64,
+        /// The threshold, periods (`loop.stall_periods`).
+        periods: u32,
+    },
 }
 
 impl Fault {
@@ -120,6 +127,7 @@ impl Fault {
             Fault::MissingHandForce => "missing_hand_force",
             Fault::Passivity(_) => "passivity",
             Fault::DeadlineMisses { .. } => "missed_deadlines",
+            Fault::Stall { .. } => "stall",
         }
     }
 }
@@ -156,6 +164,15 @@ impl std::fmt::Display for Fault {
                 "the handle left the workspace at ({}, {}) m (loop.workspace_min/max)",
                 position.x, position.y
             ),
+            Fault::Implausible(Implausible::TimeBackwards { from_us, to_us }) => write!(
+                f,
+                "the device's clock ran backwards by {} µs (from {from_us} to {to_us} µs): its velocities cannot be trusted; check the device's firmware",
+                from_us - to_us
+            ),
+            Fault::Implausible(Implausible::SensorMissing { sensor }) => write!(
+                f,
+                "the device declared a {sensor} sensor but its sample has none: the sensor or its link failed"
+            ),
             Fault::Singular { det } => {
                 write!(f, "singular configuration (det J = {det:e} m²/rad²)")
             }
@@ -178,6 +195,11 @@ impl std::fmt::Display for Fault {
                  could not keep the period; give the loop real-time priority (run as root or \
                  raise `ulimit -r`, docs/realtime.md), keep other load off its CPU (loop.cpu), \
                  or lower controller.rate_hz"
+            ),
+            Fault::Stall { late_ns, periods } => write!(
+                f,
+                "the host stalled: a tick woke {:.1} ms late, ≥ {periods} periods (loop.stall_periods; loop.on_stall = \"stop\")",
+                *late_ns as f64 * 1e-6
             ),
         }
     }
@@ -204,6 +226,17 @@ impl SafetyMonitor {
     /// The limits.
     pub fn limits(&self) -> &SafetyLimits {
         &self.limits
+    }
+
+    /// Require the sensors in `declared` on every tick (the device's declaration).
+    pub fn declare(&mut self, declared: SensorSet) {
+        self.sensors = Plausibility::new(self.limits.plausibility()).with_declared(declared);
+    }
+
+    /// After a stall of the host: forget the previous angles (a large real motion across
+    /// the pause is not a jump); the device's clock still may not run backwards.
+    pub fn resync(&mut self) {
+        self.sensors.resync();
     }
 
     /// Check one tick's sensors before the controller runs.

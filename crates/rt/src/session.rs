@@ -3,12 +3,19 @@
 //! [`run_session`] is the state machine `Unconfigured → configure → Configured →
 //! (device checks) → activate → Active → run → Deactivated`. Whatever happens — a fault,
 //! a signal, a device error in any phase — the session ends by writing
-//! [`BrakeCommand::RELEASE`] and calling [`Device::deactivate`].
+//! [`BrakeCommand::RELEASE`] and calling [`Device::deactivate`], whose job is to have the
+//! device *confirm* the release: a `deactivate` error means it did not (a run that had
+//! completed or been interrupted then ends as a device fault in the `deactivate` phase,
+//! and its message says that the brake may still be engaged).
+//!
+//! A device error of kind [`ErrorKind::Interrupted`] (a driver's wait cut short by
+//! SIGINT/SIGTERM) in configure, activate or read ends the session as
+//! [`ExitReason::Interrupted`], not as a device fault.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use hapbrake_core::{
-    BrakeCommand, Controller, Device, DeviceError, DeviceInfo, Environment, Kinematics,
+    BrakeCommand, Controller, Device, DeviceError, DeviceInfo, Environment, ErrorKind, Kinematics,
 };
 
 use crate::clock::Clock;
@@ -95,15 +102,21 @@ where
         outcome: None,
     };
     let device_fault = |phase: Phase, e: &D::Error| {
-        ExitReason::Fault(Fault::Device {
-            phase,
-            kind: e.kind(),
-        })
+        if e.kind() == ErrorKind::Interrupted {
+            ExitReason::Interrupted
+        } else {
+            ExitReason::Fault(Fault::Device {
+                phase,
+                kind: e.kind(),
+            })
+        }
     };
+    let mut params = *params;
     'session: {
         match dev.configure() {
             Ok(info) => {
                 r.info = Some(info);
+                params.declared = info.sensors;
                 r.reached = State::Configured;
                 if let Err(msg) = check(&info) {
                     r.reason = ExitReason::Incompatible;
@@ -127,7 +140,7 @@ where
             r.reason = ExitReason::Interrupted;
             break 'session;
         }
-        let mut o = run_loop(dev, ctrl, clock, params, stop, tx, stats);
+        let mut o = run_loop(dev, ctrl, clock, &params, stop, tx, stats);
         r.reached = State::Ran;
         r.reason = o.reason;
         r.device_error = o.device_error.take();
@@ -136,8 +149,14 @@ where
     // Always leave the brakes released.
     let _ = dev.write(&BrakeCommand::RELEASE);
     if let Err(e) = dev.deactivate() {
-        if r.reason == ExitReason::Completed || r.reason == ExitReason::Interrupted {
-            r.reason = device_fault(Phase::Deactivate, &e);
+        if matches!(
+            r.reason,
+            ExitReason::Completed | ExitReason::Interrupted | ExitReason::LogFailed
+        ) {
+            r.reason = ExitReason::Fault(Fault::Device {
+                phase: Phase::Deactivate,
+                kind: e.kind(),
+            });
         }
         r.deactivate_error = Some(e);
     }

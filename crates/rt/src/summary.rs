@@ -16,7 +16,7 @@ use serde::Serialize;
 
 use crate::control::{ExitReason, Schedule};
 use crate::runner::{ClockKind, RunReport};
-use crate::safety::Fault;
+use crate::safety::{Fault, Phase};
 use crate::sched::RtStatus;
 use crate::stats::Quantiles;
 
@@ -84,6 +84,11 @@ pub struct RunSummary {
     pub missed_deadlines: u64,
     /// Ticks whose read + step + write took longer than the period.
     pub overruns: u64,
+    /// Stalls of the host: ticks that woke `loop.stall_periods` periods or more late (each
+    /// released the brakes; with `loop.on_stall = "resume"` the run went on).
+    pub stalls: u64,
+    /// The longest stall, ms (how late its tick woke; 0 without stalls).
+    pub max_stall_ms: f64,
     /// Wake-up lateness, µs.
     pub jitter_us: Quantiles,
     /// `|wake_k − wake_{k−1} − T|`, µs.
@@ -96,8 +101,12 @@ pub struct RunSummary {
     pub passivity: Option<PassivitySummary>,
     /// Samples handed to the logger.
     pub log_samples: u64,
-    /// Rows written to the CSV log.
+    /// Rows that reached the CSV log (whole rows, written and flushed: the file holds
+    /// exactly these).
     pub log_written: u64,
+    /// The log's sink stopped accepting data and the run did not wait for it (a pipe
+    /// whose reader stopped).
+    pub log_stalled: bool,
     /// Samples dropped because the ring buffer was full.
     pub log_dropped: u64,
     /// The last tick's energy, J.
@@ -150,6 +159,8 @@ impl<E> RunReport<E> {
             ticks: o.map_or(0, |o| o.ticks),
             missed_deadlines: o.map_or(0, |o| o.missed_deadlines),
             overruns: o.map_or(0, |o| o.overruns),
+            stalls: o.map_or(0, |o| o.stalls),
+            max_stall_ms: o.map_or(0.0, |o| o.max_stall_ns as f64 * 1e-6),
             jitter_us: st.lateness.summary(),
             period_error_us: st.period_error.summary(),
             compute_us: ComputeSummary {
@@ -175,6 +186,7 @@ impl<E> RunReport<E> {
             }),
             log_samples: self.log_samples,
             log_written: self.log.written,
+            log_stalled: self.log.stalled,
             log_dropped: self.log_dropped,
             final_energy: last.map(|l| l.energy),
             final_energy_n: last.map(|l| l.energy_n),
@@ -196,16 +208,39 @@ impl<E> RunReport<E> {
 impl<E: fmt::Display> RunReport<E> {
     /// Why the run did not complete, in one line naming `backend` (`None` when it
     /// completed cleanly): the fault and the device's error, the tick, that the brakes
-    /// were released, a failed `deactivate`. `hint(kind, line)` adds what to do about a
-    /// device error of `kind` (the caller's advice; `""` for none).
+    /// were released — or, when `deactivate` failed, that the release was not confirmed
+    /// and the brake may still be engaged. `hint(kind, line)` adds what to do about a
+    /// device error of `kind` (the caller's advice; `""` for none). A failed log is the
+    /// caller's to word (it knows the file): [`ExitReason::LogFailed`] gives `None` here.
     pub fn message(
         &self,
         backend: &Backend,
         hint: impl FnOnce(ErrorKind, &str) -> String,
     ) -> Option<String> {
         let r = &self.session;
+        // After a disconnect, the deactivate's failure to reach the device says nothing new.
+        let gone = matches!(
+            r.reason,
+            ExitReason::Fault(Fault::Device {
+                kind: ErrorKind::Disconnected,
+                ..
+            })
+        );
+        let unconfirmed = r.deactivate_error.as_ref().filter(|_| !gone);
+        if let (
+            Some(e),
+            ExitReason::Fault(Fault::Device {
+                phase: Phase::Deactivate,
+                ..
+            }),
+        ) = (unconfirmed, r.reason)
+        {
+            return Some(format!(
+                "{backend}: the release was not confirmed: {e}; the brake may still be engaged"
+            ));
+        }
         let msg = match r.reason {
-            ExitReason::Completed => None,
+            ExitReason::Completed | ExitReason::LogFailed => None,
             ExitReason::Interrupted => Some("interrupted by a signal; brakes released".into()),
             ExitReason::Incompatible => Some(format!(
                 "{backend}: the device does not match the configuration: {}",
@@ -219,7 +254,7 @@ impl<E: fmt::Display> RunReport<E> {
                     dev.unwrap_or_default(),
                     tick.unwrap_or_default()
                 );
-                let released = if what.contains("brakes released") {
+                let released = if what.contains("brakes released") || unconfirmed.is_some() {
                     ""
                 } else {
                     "; brakes released"
@@ -231,18 +266,13 @@ impl<E: fmt::Display> RunReport<E> {
                 Some(format!("{what}{released}{hint}"))
             }
         };
-        // After a disconnect, the deactivate's failure to reach the device says nothing new.
-        let gone = matches!(
-            r.reason,
-            ExitReason::Fault(Fault::Device {
-                kind: ErrorKind::Disconnected,
-                ..
-            })
-        );
-        match (&r.deactivate_error, msg) {
-            (Some(_), Some(m)) if gone => Some(m),
-            (Some(e), Some(m)) => Some(format!("{m}; deactivate also failed: {e}")),
-            (Some(e), None) => Some(format!("{backend}: deactivate failed: {e}")),
+        match (unconfirmed, msg) {
+            (Some(e), Some(m)) => Some(format!(
+                "{m}; the release was written but not confirmed: {e}; the brake may still be engaged"
+            )),
+            (Some(e), None) => Some(format!(
+                "{backend}: the release was not confirmed: {e}; the brake may still be engaged"
+            )),
             (None, m) => m,
         }
     }
@@ -274,8 +304,7 @@ impl fmt::Display for RunSummary {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::control::{LoopParams, Schedule};
-    use crate::safety::{Phase, SafetyLimits};
+    use crate::control::LoopParams;
     use crate::session::{SessionReport, State};
     use crate::stats::TimingStats;
     use crate::telemetry::LoggerReport;
@@ -285,13 +314,7 @@ mod tests {
         deactivate_error: Option<&'static str>,
     ) -> RunReport<&'static str> {
         RunReport {
-            params: LoopParams {
-                period_ns: 1_000_000,
-                max_ticks: None,
-                schedule: Schedule::Absolute,
-                limits: SafetyLimits::default(),
-                guard: None,
-            },
+            params: LoopParams::default(),
             clock: ClockKind::Monotonic { spin_ns: 200_000 },
             session: SessionReport {
                 reason,
@@ -337,7 +360,27 @@ mod tests {
         let m = report(ExitReason::Completed, Some("no port")).message(&b, no_hint);
         assert_eq!(
             m.as_deref(),
-            Some("serial:/dev/ttyUSB0: deactivate failed: no port")
+            Some("serial:/dev/ttyUSB0: the release was not confirmed: no port; the brake may still be engaged")
+        );
+        let unconfirmed = ExitReason::Fault(Fault::Device {
+            phase: Phase::Deactivate,
+            kind: ErrorKind::DeviceFault,
+        });
+        let m = report(unconfirmed, Some("status ENABLED")).message(&b, no_hint);
+        assert_eq!(
+            m.as_deref(),
+            Some("serial:/dev/ttyUSB0: the release was not confirmed: status ENABLED; the brake may still be engaged")
+        );
+        let timeout = ExitReason::Fault(Fault::Device {
+            phase: Phase::Read,
+            kind: ErrorKind::Timeout,
+        });
+        let m = report(timeout, Some("no answer"))
+            .message(&b, no_hint)
+            .unwrap();
+        assert!(
+            !m.contains("brakes released") && m.ends_with("the brake may still be engaged"),
+            "{m}"
         );
         let s = report(ExitReason::Completed, None).summary();
         assert_eq!(

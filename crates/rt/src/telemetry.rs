@@ -9,9 +9,33 @@
 //! `tau` is the torque written to the brakes (zero when released); `fh` and `gamma_deg`
 //! are empty when unknown; `contact` is evaluated by the logger from the measured handle
 //! position (the true position is not known to a real-time loop).
+//!
+//! ## What reached the file
+//!
+//! The logger does not trust a buffered writer's word: [`RowWriter`] collects whole rows
+//! (whatever formats them) in its own buffer and writes them out in chunks (64 KiB, or
+//! every 100 ms), counting a row as written only once the write of every one of its
+//! bytes and the sink's flush succeeded ([`LoggerReport::written`], `log_written` in the
+//! summary). When a write fails part-way (a full disk writes what fits, then `ENOSPC`),
+//! the sink is cut back to the end of the last whole row ([`LogSink::truncate`]; a file
+//! can, a pipe or a device cannot, which the report then says), so the file always ends
+//! at a whole row and holds exactly `written` rows. After an error the logger writes
+//! nothing more and keeps draining the buffer; [`TelemetryTx::sink_failed`] tells the loop
+//! (`loop.on_log_error`).
+//!
+//! The logger publishes its progress ([`LogProgress`]: rows and bytes written, failed) so
+//! that the runner can bound its wait for the last flush: a sink that accepts nothing for
+//! a second (a pipe whose reader stopped) is reported, not waited for forever.
+//!
+//! ## How big the buffer may be
+//!
+//! [`try_channel`] checks the capacity against the machine before allocating
+//! ([`check_capacity`]: at most half of `MemAvailable`, and half of what `RLIMIT_AS`
+//! leaves) and allocates fallibly, so that `loop.log_buffer` too large for the machine is
+//! one line naming the key, not an abort.
 
-use std::io::{self, IsTerminal, Write};
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::io::{self, IsTerminal, Seek, Write};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
@@ -45,11 +69,24 @@ pub struct Sample {
     pub missed: bool,
 }
 
-/// The real-time side of the telemetry: a producer and a drop counter.
+/// What the logger has done so far, shared with the loop and the runner.
+#[derive(Debug, Default)]
+pub struct LogProgress {
+    /// Rows that reached the sink (whole rows, written and flushed).
+    pub rows: AtomicU64,
+    /// Bytes written to the sink (the header included).
+    pub bytes: AtomicU64,
+    /// A write or flush failed: the log is over.
+    pub failed: AtomicBool,
+}
+
+/// The real-time side of the telemetry: a producer, a drop counter and the logger's
+/// progress.
 pub struct TelemetryTx {
     producer: Producer<Sample>,
     dropped: Arc<AtomicU64>,
     pushed: u64,
+    progress: Arc<LogProgress>,
 }
 
 impl TelemetryTx {
@@ -78,10 +115,144 @@ impl TelemetryTx {
     pub fn dropped(&self) -> u64 {
         self.dropped.load(Ordering::Relaxed)
     }
+
+    /// Whether the logger failed to write (one atomic load; the loop asks every tick).
+    #[inline]
+    pub fn sink_failed(&self) -> bool {
+        self.progress.failed.load(Ordering::Relaxed)
+    }
+
+    /// The logger's progress (give it to [`LoggerOptions`]).
+    pub fn progress(&self) -> Arc<LogProgress> {
+        self.progress.clone()
+    }
+}
+
+/// The ring buffer does not fit the machine (see [`check_capacity`]).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct CapacityError {
+    /// The capacity asked for, samples.
+    pub capacity: usize,
+    /// Bytes it needs.
+    pub bytes: u64,
+    /// The largest capacity that fits, samples.
+    pub max_capacity: u64,
+    /// What limits it (`MemAvailable …`, `RLIMIT_AS …`, `the allocator refused …`).
+    pub limit: String,
+}
+
+impl std::fmt::Display for CapacityError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "loop.log_buffer = {} samples needs {} ({} B per sample), more than this machine allows: {}; use at most loop.log_buffer = {}",
+            self.capacity,
+            mib(self.bytes),
+            std::mem::size_of::<Sample>(),
+            self.limit,
+            self.max_capacity
+        )
+    }
+}
+
+impl std::error::Error for CapacityError {}
+
+fn mib(bytes: u64) -> String {
+    format!("{:.1} MiB", bytes as f64 / (1024.0 * 1024.0))
+}
+
+/// A `kB` field of a `/proc` status file, bytes.
+fn proc_kb(path: &str, key: &str) -> Option<u64> {
+    let text = std::fs::read_to_string(path).ok()?;
+    let line = text.lines().find(|l| l.starts_with(key))?;
+    let kb: u64 = line
+        .get(key.len()..)?
+        .trim()
+        .trim_end_matches("kB")
+        .trim()
+        .parse()
+        .ok()?;
+    kb.checked_mul(1024)
+}
+
+/// The most bytes a ring buffer may take here, and why: half of `MemAvailable` (the
+/// buffer is touched once and, with `mlockall`, locked: it must fit in RAM beside
+/// everything else), and half of what `RLIMIT_AS` (`ulimit -v`) leaves beyond the
+/// process's current size. `None` when neither is known.
+pub fn buffer_limit() -> Option<(u64, String)> {
+    let mut best: Option<(u64, String)> = None;
+    let mut take = |bytes: u64, why: String| {
+        if best.as_ref().is_none_or(|(b, _)| bytes < *b) {
+            best = Some((bytes, why));
+        }
+    };
+    if let Some(avail) = proc_kb("/proc/meminfo", "MemAvailable:") {
+        take(
+            avail / 2,
+            format!(
+                "half of MemAvailable ({}) is {}",
+                mib(avail),
+                mib(avail / 2)
+            ),
+        );
+    }
+    if let Ok((soft, _)) = nix::sys::resource::getrlimit(nix::sys::resource::Resource::RLIMIT_AS) {
+        if soft != nix::sys::resource::RLIM_INFINITY {
+            let used = proc_kb("/proc/self/status", "VmSize:").unwrap_or(0);
+            let left = soft.saturating_sub(used) / 2;
+            take(
+                left,
+                format!(
+                    "RLIMIT_AS (ulimit -v) is {} and the process uses {}: half of the rest is {}",
+                    mib(soft),
+                    mib(used),
+                    mib(left)
+                ),
+            );
+        }
+    }
+    best
+}
+
+/// Whether a ring buffer of `capacity` samples fits the machine ([`buffer_limit`]), and
+/// the allocator grants it (probed with `try_reserve_exact`, then freed).
+pub fn check_capacity(capacity: usize) -> Result<(), CapacityError> {
+    let size = std::mem::size_of::<Sample>().max(1) as u64;
+    let bytes = (capacity as u64).saturating_mul(size);
+    if let Some((limit, why)) = buffer_limit() {
+        if bytes > limit {
+            return Err(CapacityError {
+                capacity,
+                bytes,
+                max_capacity: limit / size,
+                limit: why,
+            });
+        }
+    }
+    let mut probe: Vec<Sample> = Vec::new();
+    if let Err(e) = probe.try_reserve_exact(capacity) {
+        return Err(CapacityError {
+            capacity,
+            bytes,
+            max_capacity: 0,
+            limit: format!("the allocator refused it ({e})"),
+        });
+    }
+    Ok(())
+}
+
+/// [`channel`] after [`check_capacity`]: `loop.log_buffer` too large for the machine is
+/// an error, not an abort.
+pub fn try_channel(
+    capacity: usize,
+) -> Result<(TelemetryTx, Consumer<Sample>, Arc<AtomicU64>), CapacityError> {
+    check_capacity(capacity.max(1))?;
+    Ok(channel(capacity))
 }
 
 /// A ring buffer of `capacity` samples (allocated here, once): the real-time producer
-/// and the logger's consumer.
+/// and the logger's consumer. Aborts if the allocation fails; [`try_channel`] checks
+/// first.
 pub fn channel(capacity: usize) -> (TelemetryTx, Consumer<Sample>, Arc<AtomicU64>) {
     let (mut producer, mut consumer) = RingBuffer::new(capacity.max(1));
     // Touch every slot once now, so that the loop never takes a page fault on the
@@ -94,36 +265,232 @@ pub fn channel(capacity: usize) -> (TelemetryTx, Consumer<Sample>, Arc<AtomicU64
             producer,
             dropped: dropped.clone(),
             pushed: 0,
+            progress: Arc::new(LogProgress::default()),
         },
         consumer,
         dropped,
     )
 }
 
+/// Where the CSV log goes: a writer that can also be cut back to a length, so that a
+/// failed write leaves the file at a whole row.
+pub trait LogSink: Write + Send {
+    /// Cut the sink back to its first `len` bytes and write on from there; an error when
+    /// the sink cannot (a pipe, a character device).
+    fn truncate(&mut self, len: u64) -> io::Result<()>;
+}
+
+impl LogSink for std::fs::File {
+    fn truncate(&mut self, len: u64) -> io::Result<()> {
+        self.set_len(len)?;
+        self.seek(io::SeekFrom::Start(len)).map(|_| ())
+    }
+}
+
+impl LogSink for Vec<u8> {
+    fn truncate(&mut self, len: u64) -> io::Result<()> {
+        Vec::truncate(self, usize::try_from(len).unwrap_or(usize::MAX));
+        Ok(())
+    }
+}
+
+/// Any writer as a [`LogSink`] that cannot be cut back.
+pub struct NoTruncate<W>(pub W);
+
+impl<W: Write> Write for NoTruncate<W> {
+    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+        self.0.write(buf)
+    }
+    fn flush(&mut self) -> io::Result<()> {
+        self.0.flush()
+    }
+}
+
+impl<W: Write + Send> LogSink for NoTruncate<W> {
+    fn truncate(&mut self, _len: u64) -> io::Result<()> {
+        Err(io::Error::new(
+            io::ErrorKind::Unsupported,
+            "this sink cannot be cut back",
+        ))
+    }
+}
+
+/// Whole rows to a [`LogSink`], counted only once they reached it (see the module docs).
+/// Formatting-independent: a row is whatever bytes the caller hands to
+/// [`RowWriter::push_row`] (one CSV record with its newline).
+pub struct RowWriter {
+    sink: Box<dyn LogSink>,
+    buf: Vec<u8>,
+    /// End offsets in `buf` of what was pushed since the last flush, and whether each is
+    /// a row (the header is not).
+    ends: Vec<(usize, bool)>,
+    /// Bytes of whole rows (and the header) known to be in the sink.
+    good_len: u64,
+    rows: u64,
+    progress: Arc<LogProgress>,
+    error: Option<io::Error>,
+    /// Whether the sink was cut back to `good_len` after an error (`None`: no cut needed).
+    truncated: Option<Result<(), String>>,
+}
+
+impl RowWriter {
+    /// A writer on `sink` reporting to `progress`.
+    pub fn new(sink: Box<dyn LogSink>, progress: Arc<LogProgress>) -> Self {
+        RowWriter {
+            sink,
+            buf: Vec::with_capacity(CHUNK + 1024),
+            ends: Vec::with_capacity(CHUNK / 64),
+            good_len: 0,
+            rows: 0,
+            progress,
+            error: None,
+            truncated: None,
+        }
+    }
+
+    /// Bytes that are not a row (the header line), written before the rows.
+    pub fn push_header(&mut self, bytes: &[u8]) {
+        if self.error.is_none() {
+            self.buf.extend_from_slice(bytes);
+            self.ends.push((self.buf.len(), false));
+        }
+    }
+
+    /// One whole row (with its newline). Ignored after an error.
+    pub fn push_row(&mut self, bytes: &[u8]) {
+        if self.error.is_none() {
+            self.buf.extend_from_slice(bytes);
+            self.ends.push((self.buf.len(), true));
+        }
+    }
+
+    /// Bytes pushed and not yet written.
+    pub fn pending(&self) -> usize {
+        self.buf.len()
+    }
+
+    /// Rows that reached the sink.
+    pub fn rows(&self) -> u64 {
+        self.rows
+    }
+
+    /// The first error, if any.
+    pub fn error(&self) -> Option<&io::Error> {
+        self.error.as_ref()
+    }
+
+    /// Write what was pushed; rows count once all their bytes are written and the sink
+    /// is flushed. On an error the sink is cut back to the last whole row and nothing is
+    /// written any more.
+    pub fn flush(&mut self) -> io::Result<()> {
+        if let Some(e) = &self.error {
+            return Err(io::Error::new(e.kind(), e.to_string()));
+        }
+        let mut off = 0usize;
+        let mut failed = None;
+        while off < self.buf.len() {
+            match self.sink.write(self.buf.get(off..).unwrap_or(&[])) {
+                Ok(0) => {
+                    failed = Some(io::Error::new(
+                        io::ErrorKind::WriteZero,
+                        "the log accepted no more bytes",
+                    ));
+                    break;
+                }
+                Ok(n) => {
+                    off += n;
+                    self.progress.bytes.fetch_add(n as u64, Ordering::Relaxed);
+                }
+                Err(e) if e.kind() == io::ErrorKind::Interrupted => {}
+                Err(e) => {
+                    failed = Some(e);
+                    break;
+                }
+            }
+        }
+        if failed.is_none() {
+            if let Err(e) = self.sink.flush() {
+                // nothing of this chunk is known to be in the sink
+                failed = Some(e);
+                off = 0;
+            }
+        }
+        match failed {
+            None => {
+                self.good_len += self.buf.len() as u64;
+                self.rows += self.ends.iter().filter(|(_, row)| *row).count() as u64;
+                self.progress.rows.store(self.rows, Ordering::Relaxed);
+                self.buf.clear();
+                self.ends.clear();
+                Ok(())
+            }
+            Some(e) => {
+                // the rows (and header) whose every byte was written stay; the rest is
+                // cut off
+                let whole = || self.ends.iter().take_while(|(end, _)| *end <= off);
+                let keep = whole().last().map_or(0, |(end, _)| *end);
+                self.rows += whole().filter(|(_, row)| *row).count() as u64;
+                self.progress.rows.store(self.rows, Ordering::Relaxed);
+                self.good_len += keep as u64;
+                if off > keep {
+                    self.truncated =
+                        Some(self.sink.truncate(self.good_len).map_err(|t| t.to_string()));
+                }
+                self.buf.clear();
+                self.ends.clear();
+                let shown = io::Error::new(e.kind(), e.to_string());
+                self.error = Some(e);
+                self.progress.failed.store(true, Ordering::Relaxed);
+                Err(shown)
+            }
+        }
+    }
+
+    fn into_report(self, received: u64) -> LoggerReport {
+        LoggerReport {
+            received,
+            written: self.rows,
+            io_error: self.error,
+            cut_back: self.truncated,
+            stalled: false,
+        }
+    }
+}
+
+/// Rows are written in chunks of about this many bytes.
+const CHUNK: usize = 1 << 16;
+/// ... or at least this often.
+const FLUSH_EVERY: Duration = Duration::from_millis(100);
+
 /// What the logger thread does.
 pub struct LoggerOptions {
     /// Where the CSV goes (`None`: no log).
-    pub csv: Option<Box<dyn Write + Send>>,
+    pub csv: Option<Box<dyn LogSink>>,
     /// Print a live status line on stderr (only when stderr is a terminal).
     pub status: bool,
     /// The virtual environment, for the `contact` column.
     pub env: AnyEnvironment,
     /// Shared drop counter (for the status line).
     pub dropped: Arc<AtomicU64>,
+    /// Where the logger publishes what it wrote ([`TelemetryTx::progress`]).
+    pub progress: Arc<LogProgress>,
 }
 
 impl LoggerOptions {
-    /// Options with the status line enabled only if stderr is a terminal.
+    /// Options with the status line enabled only if stderr is a terminal, reporting to
+    /// `tx`'s progress.
     pub fn new(
-        csv: Option<Box<dyn Write + Send>>,
+        csv: Option<Box<dyn LogSink>>,
         env: AnyEnvironment,
         dropped: Arc<AtomicU64>,
+        tx: &TelemetryTx,
     ) -> Self {
         LoggerOptions {
             csv,
             status: io::stderr().is_terminal(),
             env,
             dropped,
+            progress: tx.progress(),
         }
     }
 }
@@ -133,14 +500,21 @@ impl LoggerOptions {
 pub struct LoggerReport {
     /// Samples received from the ring buffer.
     pub received: u64,
-    /// Rows written to the CSV.
+    /// Rows that reached the CSV (whole rows, written and flushed).
     pub written: u64,
     /// The first I/O error on the CSV (the logger keeps draining after it).
     pub io_error: Option<io::Error>,
+    /// After the error: whether the sink was cut back to its last whole row (`None`: no
+    /// partial row was written; `Some(Err)`: the sink cannot be cut, e.g. a pipe).
+    pub cut_back: Option<Result<(), String>>,
+    /// The logger did not finish: its sink accepted nothing for a while (the runner gave
+    /// up waiting; `written` is what had reached it).
+    pub stalled: bool,
 }
 
 /// Start the logger thread. It drains `consumer` until the producer is dropped and the
-/// buffer is empty, then flushes the CSV and returns its report.
+/// buffer is empty, then flushes the CSV and returns its report. The header is written
+/// at once, so that a sink that cannot be written is known before the loop brakes.
 pub fn spawn_logger(
     mut consumer: Consumer<Sample>,
     mut opts: LoggerOptions,
@@ -148,33 +522,34 @@ pub fn spawn_logger(
     std::thread::Builder::new()
         .name("hapbrake-log".into())
         .spawn(move || {
-            let mut report = LoggerReport::default();
+            let mut received = 0u64;
             let mut csv = opts
                 .csv
                 .take()
-                .map(|w| io::BufWriter::with_capacity(1 << 16, w));
+                .map(|w| RowWriter::new(w, opts.progress.clone()));
             if let Some(w) = csv.as_mut() {
-                if let Err(e) = writeln!(w, "{CSV_HEADER}") {
-                    report.io_error = Some(e);
-                }
+                w.push_header(format!("{CSV_HEADER}\n").as_bytes());
+                let _ = w.flush();
             }
+            let mut last_flush = Instant::now();
             let mut status = opts.status.then(Status::new);
             let mut line = String::with_capacity(512);
             loop {
                 let mut got = false;
                 while let Ok(s) = consumer.pop() {
                     got = true;
-                    report.received += 1;
+                    received += 1;
                     let contact = opts.env.evaluate(s.out.position, s.out.velocity).in_contact;
                     if let Some(st) = status.as_mut() {
                         st.add(&s, contact, &opts.dropped);
                     }
-                    if let (Some(w), None) = (csv.as_mut(), report.io_error.as_ref()) {
+                    if let Some(w) = csv.as_mut().filter(|w| w.error().is_none()) {
                         line.clear();
                         format_row(&mut line, &s, contact);
-                        match w.write_all(line.as_bytes()) {
-                            Ok(()) => report.written += 1,
-                            Err(e) => report.io_error = Some(e),
+                        w.push_row(line.as_bytes());
+                        if w.pending() >= CHUNK {
+                            let _ = w.flush();
+                            last_flush = Instant::now();
                         }
                     }
                 }
@@ -182,18 +557,28 @@ pub fn spawn_logger(
                     if consumer.is_abandoned() && consumer.is_empty() {
                         break;
                     }
+                    if let Some(w) = csv.as_mut().filter(|w| w.pending() > 0) {
+                        if last_flush.elapsed() >= FLUSH_EVERY {
+                            let _ = w.flush();
+                            last_flush = Instant::now();
+                        }
+                    }
                     std::thread::sleep(Duration::from_millis(2));
                 }
             }
-            if let Some(mut w) = csv {
-                if let Err(e) = w.flush() {
-                    report.io_error.get_or_insert(e);
-                }
+            if let Some(w) = csv.as_mut() {
+                let _ = w.flush();
             }
             if let Some(st) = status {
                 st.finish();
             }
-            report
+            match csv {
+                Some(w) => w.into_report(received),
+                None => LoggerReport {
+                    received,
+                    ..LoggerReport::default()
+                },
+            }
         })
 }
 
@@ -351,6 +736,134 @@ mod tests {
         // 65 536 samples (the default buffer, 65 s at 1 kHz) stay around 16 MiB.
         let size = std::mem::size_of::<Sample>();
         assert!(size <= 256, "{size}");
+    }
+
+    /// A sink that takes `cap` bytes in all, then fails like a full disk: a short write,
+    /// then `ENOSPC`.
+    struct Disk {
+        data: Vec<u8>,
+        cap: usize,
+        cuttable: bool,
+    }
+
+    impl Write for Disk {
+        fn write(&mut self, b: &[u8]) -> io::Result<usize> {
+            let room = self.cap.saturating_sub(self.data.len());
+            if room == 0 {
+                return Err(io::Error::from_raw_os_error(28));
+            }
+            let n = room.min(b.len());
+            self.data.extend_from_slice(&b[..n]);
+            Ok(n)
+        }
+        fn flush(&mut self) -> io::Result<()> {
+            Ok(())
+        }
+    }
+
+    impl LogSink for Disk {
+        fn truncate(&mut self, len: u64) -> io::Result<()> {
+            if !self.cuttable {
+                return Err(io::Error::other("a pipe"));
+            }
+            self.data.truncate(len as usize);
+            Ok(())
+        }
+    }
+
+    /// Push `rows` (of the given lengths) through a writer on a disk of `cap` bytes,
+    /// flushing after every `every` rows; the disk's content and the writer's count.
+    fn through(cap: usize, rows: &[usize], every: usize, cuttable: bool) -> (Vec<u8>, u64, bool) {
+        let disk = Disk {
+            data: Vec::new(),
+            cap,
+            cuttable,
+        };
+        let progress = Arc::new(LogProgress::default());
+        // the writer owns the disk: read it back through a raw pointer-free channel
+        let shared = std::sync::Arc::new(std::sync::Mutex::new(disk));
+        struct Shared(std::sync::Arc<std::sync::Mutex<Disk>>);
+        impl Write for Shared {
+            fn write(&mut self, b: &[u8]) -> io::Result<usize> {
+                self.0.lock().unwrap().write(b)
+            }
+            fn flush(&mut self) -> io::Result<()> {
+                Ok(())
+            }
+        }
+        impl LogSink for Shared {
+            fn truncate(&mut self, len: u64) -> io::Result<()> {
+                self.0.lock().unwrap().truncate(len)
+            }
+        }
+        let mut w = RowWriter::new(Box::new(Shared(shared.clone())), progress.clone());
+        w.push_header(b"h,h\n");
+        for (i, len) in rows.iter().enumerate() {
+            let mut row = vec![b'x'; *len];
+            row.push(b'\n');
+            w.push_row(&row);
+            if (i + 1) % every.max(1) == 0 {
+                let _ = w.flush();
+            }
+        }
+        let _ = w.flush();
+        assert_eq!(progress.rows.load(Ordering::Relaxed), w.rows());
+        assert_eq!(progress.failed.load(Ordering::Relaxed), w.error().is_some());
+        let data = shared.lock().unwrap().data.clone();
+        (data, w.rows(), w.error().is_some())
+    }
+
+    #[test]
+    fn a_full_disk_leaves_whole_rows_and_counts_only_them() {
+        // 4 header bytes + rows of 10 bytes; the disk takes 57: 5 whole rows and 3 bytes
+        let (data, rows, failed) = through(57, &[9; 20], 3, true);
+        assert!(failed);
+        assert_eq!(rows, 5);
+        assert_eq!(data.len(), 4 + 5 * 10, "cut back to the last whole row");
+        assert_eq!(*data.last().unwrap(), b'\n');
+        // nothing fits, not even the header
+        let (data, rows, failed) = through(2, &[9; 3], 1, true);
+        assert!(failed && rows == 0 && data.is_empty(), "{data:?}");
+        // a sink that cannot be cut keeps the partial row, and says so (counted: whole only)
+        let (data, rows, _) = through(57, &[9; 20], 3, false);
+        assert_eq!((data.len(), rows), (57, 5));
+        // enough room: everything
+        let (data, rows, failed) = through(10_000, &[9; 20], 7, true);
+        assert!(!failed);
+        assert_eq!((data.len(), rows), (4 + 200, 20));
+    }
+
+    proptest::proptest! {
+        /// Whatever the row lengths, the flush cadence and the room on the disk: the file
+        /// holds the header and exactly `rows` whole rows, and ends at a row's end.
+        #[test]
+        fn the_log_ends_at_a_whole_row_and_its_count_is_its_rows(
+            cap in 0usize..3000,
+            rows in proptest::collection::vec(0usize..120, 0..60),
+            every in 1usize..10,
+        ) {
+            let (data, n, failed) = through(cap, &rows, every, true);
+            let text = String::from_utf8(data).unwrap();
+            let total: usize = 4 + rows.iter().map(|l| l + 1).sum::<usize>();
+            proptest::prop_assert_eq!(failed, total > cap);
+            if text.is_empty() {
+                proptest::prop_assert_eq!(n, 0);
+            } else {
+                proptest::prop_assert!(text.ends_with('\n'), "{:?}", text);
+                proptest::prop_assert_eq!(text.lines().count() as u64, n + 1);
+                proptest::prop_assert!(text.starts_with("h,h\n"));
+            }
+        }
+    }
+
+    #[test]
+    fn a_buffer_beyond_the_machine_is_refused_in_one_line() {
+        let e = check_capacity(usize::MAX / 1024).unwrap_err();
+        let m = e.to_string();
+        assert!(m.starts_with("loop.log_buffer = "), "{m}");
+        assert!(!m.contains('\n'), "{m}");
+        check_capacity(65536).unwrap();
+        assert!(try_channel(1 << 10).is_ok());
     }
 
     #[test]

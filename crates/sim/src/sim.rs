@@ -708,6 +708,10 @@ impl Device for SimDevice {
             brakes: 2,
             counts_per_rev: m.counts_per_rev,
             torque_limit: [m.torque_limit_n_m[0] as f32, m.torque_limit_n_m[1] as f32],
+            sensors: hapbrake_core::SensorSet {
+                hand_torque: m.hand_torque_sensor,
+                hand_force: m.hand_force_sensor,
+            },
         })
     }
 

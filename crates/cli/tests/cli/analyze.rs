@@ -7,6 +7,12 @@ use std::io::Write;
 use std::process::{Command, Stdio};
 
 fn analyze(input: &str, extra: &[&str]) -> (Vec<serde_json::Value>, i32) {
+    let (v, code, _) = analyze_err(input, extra);
+    (v, code)
+}
+
+/// The output lines, the exit code and stderr.
+fn analyze_err(input: &str, extra: &[&str]) -> (Vec<serde_json::Value>, i32, String) {
     let mut child = Command::new(env!("CARGO_BIN_EXE_hapbrake"))
         .arg("analyze")
         .args(extra)
@@ -27,7 +33,11 @@ fn analyze(input: &str, extra: &[&str]) -> (Vec<serde_json::Value>, i32) {
         .lines()
         .map(|l| serde_json::from_str(l).unwrap())
         .collect();
-    (lines, out.status.code().unwrap_or(-1))
+    (
+        lines,
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
 }
 
 #[test]
@@ -43,8 +53,19 @@ fn contract_fields_and_stream_goes_on_after_bad_lines() {
         r#"{"q":[0,0],"qdot":[0,0],"force":[0,-100]}"#,
         "\n",
     );
-    let (v, code) = analyze(input, &[]);
-    assert_eq!(code, 0);
+    let (v, code, stderr) = analyze_err(input, &[]);
+    // every line is answered, and the exit status says that some could not be analysed
+    // (docs: `hapbrake analyze --help`, exit 1)
+    assert_eq!(code, 1, "{stderr}");
+    let errors: Vec<&str> = stderr
+        .lines()
+        .filter(|l| l.starts_with("hapbrake: error: "))
+        .collect();
+    assert_eq!(errors.len(), 1, "one line: {stderr}");
+    assert!(
+        errors[0].contains("2 of 5 lines") && errors[0].contains("lines 2, 5"),
+        "{stderr}"
+    );
     assert_eq!(v.len(), 5);
     let a = &v[0];
     for key in [
@@ -72,6 +93,22 @@ fn contract_fields_and_stream_goes_on_after_bad_lines() {
     // stuck with a hand torque: the sign of the hand torque decides (eq. 1b)
     assert_ne!(v[3]["region"], "active");
     assert!(v[4]["error"].as_str().unwrap().contains("singular"));
+}
+
+#[test]
+fn good_input_exits_0_and_empty_input_too() {
+    let (v, code, stderr) = analyze_err(
+        concat!(
+            r#"{"q":[10.4026,-1.9244],"qdot":[-1.5,0.04],"force":[0,-100]}"#,
+            "\n\n",
+            r#"{"q":[10.4026,-1.9244],"qdot":[1.5,-0.04],"force":[0,-100]}"#,
+            "\n"
+        ),
+        &[],
+    );
+    assert_eq!((v.len(), code), (2, 0), "{stderr}");
+    assert!(stderr.is_empty(), "{stderr}");
+    assert_eq!(analyze("", &[]).1, 0);
 }
 
 #[test]

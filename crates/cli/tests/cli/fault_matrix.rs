@@ -61,12 +61,12 @@ use std::time::{Duration, Instant};
 // ---------------------------------------------------------------------------------------
 // The log and the record.
 
-struct LogRow {
-    t: f64,
-    tau: [f64; 2],
+pub(crate) struct LogRow {
+    pub t: f64,
+    pub tau: [f64; 2],
 }
 
-fn read_log(path: &Path) -> Vec<LogRow> {
+pub(crate) fn read_log(path: &Path) -> Vec<LogRow> {
     let text = std::fs::read_to_string(path).unwrap_or_default();
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
@@ -91,13 +91,13 @@ fn read_log(path: &Path) -> Vec<LogRow> {
 /// Whether the faulting tick has a sample: a tick whose `read` failed has no sensors to
 /// log (the loop counts it in `ticks` and releases), every other tick is logged.
 #[derive(Clone, Copy, PartialEq)]
-enum Last {
+pub(crate) enum Last {
     Logged,
     ReadFailed,
 }
 
 /// Every sample up to the fault is in the log, the last one at the end of the run.
-fn assert_log_complete(o: &Outcome, log: &Path, last_tick: Last) -> Vec<LogRow> {
+pub(crate) fn assert_log_complete(o: &Outcome, log: &Path, last_tick: Last) -> Vec<LogRow> {
     let rows = read_log(log);
     let dropped = o.json["log_dropped"].as_u64().expect("log_dropped");
     let expect = match last_tick {
@@ -112,6 +112,7 @@ fn assert_log_complete(o: &Outcome, log: &Path, last_tick: Last) -> Vec<LogRow> 
     );
     assert_eq!(dropped, 0, "no sample dropped in a short run");
     assert_eq!(o.json["log_written"], expect, "{}", o.json);
+    assert_log_is_its_summary(o, log);
     if let Some(last) = rows.last() {
         let elapsed = o.json["elapsed_s"].as_f64().expect("elapsed_s");
         // a failed read ends after the driver's timeouts (2 attempts × 250 ms here)
@@ -135,13 +136,42 @@ fn assert_log_complete(o: &Outcome, log: &Path, last_tick: Last) -> Vec<LogRow> 
     rows
 }
 
+/// What every row checks of the log, whatever else it does: `log_written` in the summary
+/// is the number of whole rows in the file, and the file ends at a whole row (issue 13,
+/// item 5).
+pub(crate) fn assert_log_is_its_summary(o: &Outcome, log: &Path) {
+    let text = std::fs::read_to_string(log).unwrap_or_default();
+    let written = o.json["log_written"].as_u64().expect("log_written");
+    if text.is_empty() {
+        assert_eq!(written, 0, "an empty log: {}", o.json);
+        return;
+    }
+    assert!(
+        text.ends_with('\n'),
+        "the log ends in a partial row: …{:?}",
+        &text[text.len().saturating_sub(80)..]
+    );
+    let lines: Vec<&str> = text.lines().collect();
+    let cols = lines[0].split(',').count();
+    assert!(
+        lines.iter().all(|l| l.split(',').count() == cols),
+        "every row whole"
+    );
+    assert_eq!(
+        lines.len() as u64 - 1,
+        written,
+        "rows in the file vs log_written ({})",
+        o.json
+    );
+}
+
 #[derive(Clone, Copy, Debug)]
-enum Rec {
+pub(crate) enum Rec {
     Serial { enable: bool, torque: [i32; 2] },
     Can { node: u8, target: i32 },
 }
 
-fn read_record(path: &Path) -> Vec<Rec> {
+pub(crate) fn read_record(path: &Path) -> Vec<Rec> {
     let text = std::fs::read_to_string(path).unwrap_or_default();
     let mut lines = text.lines();
     let header = lines.next().unwrap_or("");
@@ -167,7 +197,7 @@ fn read_record(path: &Path) -> Vec<Rec> {
 }
 
 /// The brakes were braking before the fault, and the last command on the wire releases.
-fn assert_released_on_the_wire(record: &Path) {
+pub(crate) fn assert_released_on_the_wire(record: &Path) {
     let r = read_record(record);
     assert!(!r.is_empty(), "nothing recorded in {}", record.display());
     let braking = r.iter().any(|c| match c {
@@ -200,7 +230,7 @@ fn assert_released_on_the_wire(record: &Path) {
 
 /// The command index (1-based) of the first command in the record after which only
 /// releases follow: when the host released the brakes.
-fn release_index(record: &Path) -> usize {
+pub(crate) fn release_index(record: &Path) -> usize {
     let r = read_record(record);
     let last_braking = r
         .iter()
@@ -215,13 +245,33 @@ fn release_index(record: &Path) -> usize {
 /// A loaded test machine stalls threads for up to ≈ 100 ms (seen here with four
 /// compilers running): the rows tolerate missed deadlines (except the deadline row) and
 /// give the drivers 250 ms to answer, so that only the injected fault ends a run.
-const TOLERANT: &str = "loop.max_consecutive_misses=1000000";
-const SERIAL_TIMEOUT: &str = "serial.reply_timeout_ms=250";
-const PDO_TIMEOUT: &str = "canopen.pdo_timeout_ms=250";
-const HEARTBEAT_TIMEOUT: &str = "canopen.heartbeat_timeout_ms=2000";
+pub(crate) const TOLERANT: &str = "loop.max_consecutive_misses=1000000";
+pub(crate) const SERIAL_TIMEOUT: &str = "serial.reply_timeout_ms=250";
+/// With 2 × 250 ms of attempts the blind bound and the board's watchdog must allow them
+/// (`serial.max_blind_ms` ≥ 1 tick + 500 ms ≤ `serial.watchdog_ms`; the lockstep
+/// emulator's watchdog counts commands, so it does not trip on a stalled test machine).
+pub(crate) const SERIAL_BLIND: &str = "serial.max_blind_ms=600";
+pub(crate) const SERIAL_WATCHDOG: &str = "serial.watchdog_ms=1000";
+pub(crate) const PDO_TIMEOUT: &str = "canopen.pdo_timeout_ms=250";
+/// ... and for CANopen the drives' consumer of the host heartbeat must outlast them.
+pub(crate) const HOST_HEARTBEAT: &str = "canopen.host_heartbeat_timeout_ms=1000";
+
+/// The serial timeouts of a loaded test machine, consistent with the blind bound. With
+/// `HAPBRAKE_TEST_LEGACY` set (running the rows against a build from before the blind
+/// bound, `HAPBRAKE_TEST_BIN`) only the reply timeout, which that build knows.
+pub(crate) fn slow_serial(cmd: &mut std::process::Command) {
+    if std::env::var_os("HAPBRAKE_TEST_LEGACY").is_some() {
+        cmd.args(["--set", SERIAL_TIMEOUT]);
+        return;
+    }
+    for s in [SERIAL_TIMEOUT, SERIAL_BLIND, SERIAL_WATCHDOG] {
+        cmd.args(["--set", s]);
+    }
+}
+pub(crate) const HEARTBEAT_TIMEOUT: &str = "canopen.heartbeat_timeout_ms=2000";
 
 /// The fault tick reported in the message, `… at tick N; …`.
-fn fault_tick(msg: &str) -> u64 {
+pub(crate) fn fault_tick(msg: &str) -> u64 {
     msg.split(" at tick ")
         .nth(1)
         .and_then(|s| s.split(|c: char| !c.is_ascii_digit()).next())
@@ -233,7 +283,7 @@ fn fault_tick(msg: &str) -> u64 {
 /// (`expect`), exactly one error line, the fault detected at a tick in `ticks` (the
 /// message's `at tick N`), a complete log ending as `last`, and the release as the last
 /// command on the wire. The message and the log, for the row's own checks.
-fn row<'a>(
+pub(crate) fn row<'a>(
     o: &'a Outcome,
     log: &Path,
     emu: &Emu,
@@ -257,7 +307,7 @@ fn row<'a>(
 
 /// Serial-link row: the emulator with `faults`/`plant`/`tamper`, the binary for at most
 /// `duration_s`; returns the outcome, the log path and the emulator.
-fn serial_row(
+pub(crate) fn serial_row(
     name: &str,
     faults: Faults,
     plant: Box<dyn Plant>,
@@ -268,7 +318,7 @@ fn serial_row(
     let emu = start_emu(Protocol::Serial, faults, plant, tamper);
     let log = emu.dir().join(format!("{name}.csv"));
     let mut cmd = run_cmd(&emu.backend(), &log, duration_s);
-    cmd.args(["--set", SERIAL_TIMEOUT]);
+    slow_serial(&mut cmd);
     for s in sets {
         cmd.args(["--set", s]);
     }
@@ -343,7 +393,8 @@ fn emulator_process_killed_mid_run_is_a_device_error() {
         crate::support::emulate_process(&["--protocol", "serial", "--lockstep", "--record", rec]);
     let log = dir.path().join("run.csv");
     let mut cmd = run_cmd(&format!("serial:{path}"), &log, 30.0);
-    cmd.args(["--set", TOLERANT, "--set", SERIAL_TIMEOUT]);
+    cmd.args(["--set", TOLERANT]);
+    slow_serial(&mut cmd);
     let mut run = Bounded::spawn(cmd, "emu-proc");
     // wait for braking (the default hand reaches the wall after ≈ 0.5 s)
     let t0 = Instant::now();
@@ -382,13 +433,14 @@ fn emulator_process_killed_mid_run_is_a_device_error() {
 #[test]
 fn corrupt_burst_is_a_device_error_naming_the_bad_frame() {
     let _one = one_at_a_time();
-    // the feedbacks of seq 300..310 damaged: the resend (seq 301) is damaged too
+    // the feedbacks of seq 300 and 301 damaged: the resend (seq 301) is damaged too (the
+    // release's answers that follow get through and confirm it)
     let (o, log, emu) = serial_row(
         "corrupt-burst",
         Faults::default(),
         sim_plant(|_| {}),
         Box::new(|_, b| {
-            if feedback_seq(b).is_some_and(|s| (300..310).contains(&s)) {
+            if feedback_seq(b).is_some_and(|s| (300..302).contains(&s)) {
                 damage(b);
             }
             Act::Pass
@@ -675,7 +727,8 @@ fn signal_row(name: &str, sig: &str) {
     );
     let log = emu.dir().join(format!("{name}.csv"));
     let mut cmd = run_cmd(&emu.backend(), &log, 30.0);
-    cmd.args(["--set", TOLERANT, "--set", SERIAL_TIMEOUT]);
+    cmd.args(["--set", TOLERANT]);
+    slow_serial(&mut cmd);
     let mut child = Bounded::spawn(cmd, name);
     // wait until the brakes are braking (≥ 400 commands on the wire), at most 10 s
     let t0 = Instant::now();
@@ -700,13 +753,22 @@ fn signal_row(name: &str, sig: &str) {
         "took {:?} to stop",
         sent.elapsed()
     );
-    let (msg, _) = row(&o, &log, &emu, (5, "interrupted"), None, Last::Logged);
+    // the signal is seen at a wake-up (that tick is logged) or inside the driver's wait
+    // for a feedback (that tick's read was cut short: no row)
+    let last = if read_log(&log).len() as u64 == o.ticks() {
+        Last::Logged
+    } else {
+        Last::ReadFailed
+    };
+    let (msg, _) = row(&o, &log, &emu, (5, "interrupted"), None, last);
     assert!(
         msg.contains("interrupted by a signal") && msg.contains("brakes released"),
         "{msg}"
     );
     // 400 writes = the HelloAck, the feedback of activate's release, 398 ticks' feedbacks
-    assert!(o.ticks() >= 398 && o.ticks() < 30_000, "{}", o.ticks());
+    // (fewer ticks when a loaded machine made the host repeat its Hello or a command: each
+    // answer is a write too)
+    assert!(o.ticks() >= 390 && o.ticks() < 30_000, "{}", o.ticks());
     assert!(o.wall < Duration::from_secs(15));
 }
 
@@ -730,9 +792,12 @@ fn host_killed_the_board_watchdog_releases() {
     );
     let log = emu.dir().join("sigkill.csv");
     let mut cmd = run_cmd(&emu.backend(), &log, 30.0);
-    // 100 ms watchdog: long enough for a loaded test machine, still a bound
-    cmd.args(["--set", TOLERANT, "--set", SERIAL_TIMEOUT])
-        .args(["--set", "serial.watchdog_ms=100"]);
+    // 300 ms watchdog: long enough for a loaded test machine, still a bound (the blind
+    // bound and the reply timeouts within it: 1 + 2 × 100 ≤ 250 ≤ 300 ms)
+    cmd.args(["--set", TOLERANT])
+        .args(["--set", "serial.reply_timeout_ms=100"])
+        .args(["--set", "serial.max_blind_ms=250"])
+        .args(["--set", "serial.watchdog_ms=300"]);
     let mut child = Bounded::spawn(cmd, "sigkill");
     let t0 = Instant::now();
     while emu.writes.load(Ordering::Relaxed) < 400 {
@@ -758,7 +823,7 @@ fn host_killed_the_board_watchdog_releases() {
         "last command before the kill: {:?}",
         rec.last()
     );
-    std::thread::sleep(Duration::from_millis(150));
+    std::thread::sleep(Duration::from_millis(400));
     // another host asks the board for its state with an enabling command: the watchdog
     // tripped, the brakes are released and stay so until a command with ENABLE clear
     let mut port = hapbrake_hw::serialport::new(&emu.path, 1_000_000)
@@ -770,7 +835,7 @@ fn host_killed_the_board_watchdog_releases() {
         &Message::Command(Command {
             seq: 40_000,
             flags: CMD_ENABLE,
-            watchdog_ms: 100,
+            watchdog_ms: 300,
             torque_mnm: [100, 100],
         }),
         &mut buf,
@@ -858,6 +923,9 @@ fn sigterm_releases_and_exits_5() {
     signal_row("sigterm", "-TERM");
 }
 
+/// `/dev/full` (ENOSPC on every write): with `loop.on_log_error = "continue"` the run goes
+/// on, releases at its end and exits 1, `log_written` 0; with the default `"stop"` the
+/// brakes are released as soon as the logger fails (here: its header), exit 1.
 #[test]
 fn full_disk_for_the_log_is_reported() {
     let _one = one_at_a_time();
@@ -866,29 +934,54 @@ fn full_disk_for_the_log_is_reported() {
         println!("skipped: /dev/full does not exist here (it gives ENOSPC on write)");
         return;
     }
-    let emu = start_emu(
-        Protocol::Serial,
-        Faults::default(),
-        sim_plant(|_| {}),
-        pass(),
-    );
-    let mut cmd = run_cmd(&emu.backend(), full, 1.0);
-    cmd.args(["--set", TOLERANT, "--set", SERIAL_TIMEOUT]);
-    let o = Bounded::spawn(cmd, "full").wait(Duration::from_secs(20));
-    assert_eq!(o.code, Some(1), "log I/O error: exit 1; {}", o.stderr);
-    let msg = o.error_line();
-    assert!(
-        msg.contains("/dev/full") && msg.contains("No space left on device"),
-        "{msg}"
-    );
-    // nothing reached the disk, and the summary says so
-    assert!(
-        o.json["log_written"].as_u64().unwrap() < o.ticks(),
-        "{}",
-        o.json
-    );
-    assert_eq!(o.json["exit_code"], 1, "{}", o.json);
-    assert_released_on_the_wire(&emu.record);
+    for policy in ["continue", "stop"] {
+        let emu = start_emu(
+            Protocol::Serial,
+            Faults::default(),
+            sim_plant(|_| {}),
+            pass(),
+        );
+        let mut cmd = run_cmd(&emu.backend(), full, 1.0);
+        cmd.args(["--set", TOLERANT, "--force"])
+            .args(["--set", &format!("loop.on_log_error={policy}")]);
+        slow_serial(&mut cmd);
+        let o = Bounded::spawn(cmd, "full").wait(Duration::from_secs(20));
+        assert_eq!(o.code, Some(1), "log I/O error: exit 1; {}", o.stderr);
+        let msg = o.error_line();
+        assert!(
+            msg.contains("/dev/full") && msg.contains("No space left on device"),
+            "{msg}"
+        );
+        // nothing reached the disk, and the summary says so
+        assert_eq!(o.json["log_written"], 0, "{}", o.json);
+        assert!(msg.contains("0 rows reached it"), "{msg}");
+        assert_eq!(o.json["exit_code"], 1, "{}", o.json);
+        if policy == "continue" {
+            assert_eq!(o.json["exit_reason"], "completed", "{}", o.json);
+            assert_eq!(o.ticks(), 1000);
+            assert!(msg.contains("the run went on"), "{msg}");
+            assert_released_on_the_wire(&emu.record);
+        } else {
+            assert_eq!(o.json["exit_reason"], "log_error", "{}", o.json);
+            assert!(o.ticks() < 1000, "stopped early: {}", o.json);
+            assert!(
+                msg.contains("brakes released") && msg.contains("loop.on_log_error"),
+                "{msg}"
+            );
+            let r = read_record(&emu.record);
+            assert!(
+                matches!(
+                    r.last(),
+                    Some(Rec::Serial {
+                        enable: false,
+                        torque: [0, 0]
+                    })
+                ),
+                "the last command is the release: {:?}",
+                r.last()
+            );
+        }
+    }
 }
 
 #[test]
@@ -973,11 +1066,16 @@ fn leaving_the_workspace_is_a_safety_fault() {
 // ---------------------------------------------------------------------------------------
 // CANopen over SLCAN.
 
-fn slcan_row(name: &str, faults: Faults, tamper: Tamper, sets: &[&str]) -> (Outcome, PathBuf, Emu) {
+pub(crate) fn slcan_row(
+    name: &str,
+    faults: Faults,
+    tamper: Tamper,
+    sets: &[&str],
+) -> (Outcome, PathBuf, Emu) {
     slcan_row_with(name, faults, sim_plant(|_| {}), tamper, sets)
 }
 
-fn slcan_row_with(
+pub(crate) fn slcan_row_with(
     name: &str,
     faults: Faults,
     plant: Box<dyn Plant>,
@@ -987,7 +1085,7 @@ fn slcan_row_with(
     let emu = start_emu(Protocol::Slcan, faults, plant, tamper);
     let log = emu.dir().join(format!("{name}.csv"));
     let mut cmd = run_cmd(&emu.backend(), &log, 10.0);
-    cmd.args(["--set", PDO_TIMEOUT]);
+    cmd.args(["--set", PDO_TIMEOUT, "--set", HOST_HEARTBEAT]);
     if !sets
         .iter()
         .any(|s| s.starts_with("canopen.heartbeat_timeout_ms"))
@@ -1003,7 +1101,7 @@ fn slcan_row_with(
 
 /// Rewrite or drop SLCAN lines of one batch: `f` gets each line (without its `\r`) and
 /// returns the line to send instead, or `None` to drop it.
-fn edit_lines(bytes: &mut Vec<u8>, mut f: impl FnMut(&str) -> Option<String>) {
+pub(crate) fn edit_lines(bytes: &mut Vec<u8>, mut f: impl FnMut(&str) -> Option<String>) {
     let text = String::from_utf8_lossy(bytes).into_owned();
     let mut out = Vec::with_capacity(bytes.len());
     for piece in text.split_inclusive('\r') {
@@ -1310,7 +1408,7 @@ fn nan_sensor_is_a_safety_fault() {
             writes: writes.clone(),
         };
         let stop = AtomicBool::new(false);
-        let r = hapbrake_cli::run::drive(dev, &setup, ctrl, &args, Some(1.0), &stop);
+        let r = hapbrake_cli::run::drive(dev, &setup, ctrl, &args, Some(1.0), &stop, None);
         let r = r.expect("the session ran");
         let m = r.message.clone().unwrap_or_default();
         assert_eq!(r.code, hapbrake_cli::ExitCode::Fault, "{m}");
@@ -1326,7 +1424,10 @@ fn nan_sensor_is_a_safety_fault() {
         // every tick up to and including the faulting one is in the log
         let rows = read_log(&log);
         assert_eq!(rows.len(), 700, "rows in the log");
-        assert!((rows.last().unwrap().t - 0.699).abs() < 0.05);
+        // tick 700 at 0.699 s, later by what stalls of the machine re-phased (drift)
+        let drift = r.summary["drift_us"].as_f64().unwrap() * 1e-6;
+        let t = rows.last().unwrap().t;
+        assert!((t - 0.699 - drift).abs() < 0.05, "t {t}, drift {drift}");
         assert_eq!(rows.last().unwrap().tau, [0.0, 0.0]);
         // the faulting tick's command (write 700) is already the release, as is the last
         let w = writes.lock().unwrap();

@@ -5,6 +5,11 @@
 //! - [`fault_matrix`]: every fault a user's device can meet, against the real binary and
 //!   the device emulator on a pty: the release on the wire, one error line, the exit
 //!   code, detection within bounded ticks, a complete log;
+//! - [`attack`]: issue 13's attack on `hapbrake run` beyond the fault matrix (a blind
+//!   host, signals in driver waits, sensor degradation, an unconfirmed release, the log vs
+//!   its summary, a stalled log reader, the rate vs the watchdog, the log buffer, `--log`
+//!   over an input, a pause of the machine, a reserved status bit), each row printing the
+//!   bound it measured;
 //! - [`errors`]: the error messages a user meets (wrong port, typos in the
 //!   configuration, a board of another protocol version, …);
 //! - [`run_cli`]: `hapbrake run` end to end on the sim backend;
@@ -12,7 +17,8 @@
 //!   findings of issue 14 (one `--config`/`--set`, the typed `--controller`, clap's errors,
 //!   `--print-config`, the JSON without f32 noise, the serial hints);
 //! - [`subcommands`]: sweep's grid, sim's scenario on the overlay;
-//! - [`analyze`]: `hapbrake analyze`, JSON lines in and out;
+//! - [`analyze`]: `hapbrake analyze`, JSON lines in and out, its exit status;
+//! - [`sweep`]: `hapbrake sweep`'s ranges (a scale per range, one step refused);
 //! - [`hints`]: what to do about each device error;
 //! - [`parsers_never_panic`]: the configuration and analyze parsers under proptest;
 //! - [`probe`]: `hapbrake probe` against `hapbrake emulate` (the CANopen scan, the board's
@@ -23,6 +29,7 @@
 //!   time).
 
 mod analyze;
+mod attack;
 mod errors;
 mod fault_matrix;
 mod hints;
@@ -33,3 +40,4 @@ mod probe;
 mod run_cli;
 mod subcommands;
 mod support;
+mod sweep;

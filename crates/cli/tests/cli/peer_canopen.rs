@@ -159,6 +159,9 @@ fn host(pty: &str, duration: f64, extra: &[&str]) -> Command {
     c.args(["run", "--backend", &format!("slcan:{pty}"), "--json"])
         .args(["--duration", &duration.to_string()])
         .args(["--set", "canopen.pdo_timeout_ms=100"])
+        // the drives' consumer of the host heartbeat outlasts a blind host's PDO waits
+        // (1 ms + 2 × 100 ms): `hapbrake_hw::can::canopen::timing`
+        .args(["--set", "canopen.host_heartbeat_timeout_ms=300"])
         .args(["--set", "canopen.sdo_timeout_ms=1000"])
         .args(["--set", "canopen.heartbeat_timeout_ms=2000"])
         .args(["--set", "loop.max_consecutive_misses=1000000"]);
@@ -312,7 +315,15 @@ fn peer_host_loss_releases_the_brakes_via_0x1016_and_0x6007() {
     let mut measured = Vec::new();
     for _ in 0..repeat {
         let (mut peer, pty) = start_drives(&py, &[]);
-        let mut child = KillOnDrop(host(&pty, 60.0, &[]).spawn().unwrap());
+        // the default consumer timeout (60 ms), and a PDO wait that fits in it (one long
+        // wait rather than two short ones: latency, not loss, is what a loaded machine
+        // adds on a pty)
+        let defaults = [
+            "canopen.pdo_timeout_ms=55",
+            "canopen.sync_retries=0",
+            "canopen.host_heartbeat_timeout_ms=60",
+        ];
+        let mut child = KillOnDrop(host(&pty, 60.0, &defaults).spawn().unwrap());
         // wait until a drive brakes, from the peer's `state` events and a little time
         peer.line_starting(
             "{\"event\": \"state\", \"node\": 2, \"state\": \"enabled\"",

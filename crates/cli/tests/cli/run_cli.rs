@@ -183,10 +183,11 @@ fn sigterm_releases_and_exits_5() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    // Wait until the loop runs (the logger has flushed its first 64 KiB), so that the
-    // signal handler is surely installed, however slow the machine.
+    // Wait until the loop runs (the logger has written 100 rows: it writes the header at
+    // once, then whole rows every 100 ms), so that the signal handler is surely installed,
+    // however slow the machine.
     let waiting = Instant::now();
-    while std::fs::metadata(&log).map_or(0, |m| m.len()) == 0 {
+    while std::fs::read_to_string(&log).map_or(0, |t| t.lines().count()) <= 100 {
         assert!(waiting.elapsed() < Duration::from_secs(25), "no log rows");
         std::thread::sleep(Duration::from_millis(20));
     }

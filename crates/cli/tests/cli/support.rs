@@ -14,10 +14,18 @@ use tempfile::TempDir;
 // ---------------------------------------------------------------------------------------
 // A bounded child.
 
+/// The `hapbrake` binary under test: this build's, or `HAPBRAKE_TEST_BIN` (another
+/// build, e.g. main's, to watch a new row fail there).
+pub fn hapbrake_bin() -> std::path::PathBuf {
+    std::env::var_os("HAPBRAKE_TEST_BIN")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| env!("CARGO_BIN_EXE_hapbrake").into())
+}
+
 /// `hapbrake run` on `backend`, no real-time scheduling (the test machine is shared), a
 /// JSON summary and a log. Missed deadlines are tolerated unless a row asks otherwise.
 pub fn run_cmd(backend: &str, log: &Path, duration_s: f64) -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_hapbrake"));
+    let mut c = Command::new(hapbrake_bin());
     c.args(["run", "--backend", backend, "--no-rt", "--json"])
         .args(["--duration", &duration_s.to_string()])
         .arg("--log")
@@ -229,7 +237,7 @@ pub fn sim_plant(edit: impl FnOnce(&mut hapbrake_sim::SimParams)) -> Box<dyn Pla
 /// it printed on its first stdout line (`pty: /dev/pts/N`, read within 10 s).
 pub fn emulate_process(args: &[&str]) -> (KillOnDrop, String) {
     use std::io::BufRead;
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_hapbrake"));
+    let mut cmd = Command::new(hapbrake_bin());
     cmd.arg("emulate")
         .args(args)
         .arg("--pty")

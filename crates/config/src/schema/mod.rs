@@ -9,8 +9,8 @@
 //! | `[sensors]` | [`SensorsSection`] | here |
 //! | `[environment]` | [`EnvironmentSection`] (tagged by `type`) | here |
 //! | `[controller]` | [`ControllerSection`] | here |
-//! | `[loop]` | [`LoopConfig`] (optional: `run` needs it) | here, to move to hapbrake-rt |
-//! | `[serial]` | [`SerialSection`] (optional keys) | here, to move to hapbrake-hw |
+//! | `[loop]` | [`LoopConfig`] (optional: `run` needs it) | hapbrake-rt |
+//! | `[serial]` | [`SerialSection`] = `hapbrake_hw::serial::SerialConfig` (optional keys) | hapbrake-hw |
 //! | `[canopen]` | `hapbrake_hw::can::canopen::CanopenConfig` | hapbrake-hw |
 //! | `[sim]` | `hapbrake_sim::SimParams` | hapbrake-sim |
 //!

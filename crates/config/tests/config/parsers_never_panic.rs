@@ -8,6 +8,8 @@
 //!   `--set` overrides, with and without the simulated device's overlay: a `Setup` (that
 //!   builds its controller, and whose printed configuration loads again to the same
 //!   configuration) or a one-line error.
+//! - `sweep_*`: `--set key=from..to:steps[:lin|:log]` ranges (`Range::parse`): a range of
+//!   `steps` ≥ 2 finite values (a `:log` range of one sign), no range, or a one-line error.
 //! - `regression_*`: inputs that once mattered, named after what they guard.
 
 use hapbrake_config::{effective_toml, load_text, Overlay, Overrides, PAPER_2007_TOML};
@@ -152,6 +154,28 @@ proptest! {
     #[test]
     fn config_mutated_default_never_panics(text in mutated_default()) {
         load(&text, &[]);
+    }
+
+    #[test]
+    fn sweep_ranges_never_panic_and_keep_their_contract(
+        arg in "[a-z._]{1,12}=[-+0-9.eE]{0,9}\\.\\.[-+0-9.eE]{0,9}(:[0-9]{0,7})?(:(lin|log|[a-z]{0,4}))?",
+        default_log in any::<bool>(),
+    ) {
+        use hapbrake_config::{Range, Scale};
+        let default = if default_log { Scale::Log } else { Scale::Linear };
+        match Range::parse(&arg, default) {
+            Ok(None) => {}
+            Ok(Some(r)) => {
+                prop_assert!(r.values.len() >= 2, "{arg}: {:?}", r.values);
+                let v: Vec<f64> = r.values.iter().map(|x| x.parse().unwrap()).collect();
+                prop_assert!(v.iter().all(|x| x.is_finite()), "{arg}: {v:?}");
+                let log = arg.ends_with(":log") || (default_log && !arg.ends_with(":lin"));
+                if log {
+                    prop_assert!(v.iter().all(|x| x.signum() == v[0].signum() && *x != 0.0), "{arg}: {v:?}");
+                }
+            }
+            Err(e) => one_line(&e.to_string()),
+        }
     }
 
     #[test]

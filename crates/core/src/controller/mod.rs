@@ -294,6 +294,34 @@ impl<K: Kinematics, E: Environment> Controller<K, E> {
         self.observer = EnergyObserver::new(0.0, 0.0);
     }
 
+    /// Re-synchronise after the loop lost time — the host stalled for several periods,
+    /// so the period T the observers and the velocity estimate assume no longer matched:
+    /// keep the tick count and the energies E and E_n, forget the previous position and
+    /// shaft angles (the next tick has no velocity estimate, integrates no displacement and
+    /// has no shaft step for the bounded controller, as on the first tick of a run), and
+    /// sample the virtual environment afresh on the next tick (the held sample is as old as
+    /// the stall). The caller releases the brakes for the tick it resynchronises on.
+    ///
+    /// ```
+    /// use hapbrake_core::{Controller, ControllerConfig, CoupledTendon, PlaneWall, Sensors, Vec2};
+    /// let mut c = Controller::new(CoupledTendon::PAPER, PlaneWall::paper(), ControllerConfig::PAPER)?;
+    /// let q = CoupledTendon::PAPER.brake_angles(Vec2::new(2.08, -1.6));
+    /// c.step(&Sensors { q, ..Sensors::default() });
+    /// let before = c.step(&Sensors { q: q + Vec2::splat(1e-3), ..Sensors::default() });
+    /// c.resync();
+    /// let after = c.step(&Sensors { q: q + Vec2::splat(5e-3), ..Sensors::default() });
+    /// assert_eq!(after.velocity, Vec2::ZERO, "no velocity across the stall");
+    /// assert_eq!(after.energy, before.energy, "the energy is kept, nothing is integrated");
+    /// assert!(after.ve_updated, "the environment is sampled afresh");
+    /// # Ok::<(), hapbrake_core::controller::ConfigError>(())
+    /// ```
+    pub fn resync(&mut self) {
+        self.prev_x = None;
+        self.prev_q = None;
+        self.ve_countdown = 0;
+        self.observer.resync();
+    }
+
     /// One control tick: sensors in, brake command and log record out.
     pub fn step(&mut self, s: &Sensors) -> TickOutput {
         let k = self.tick;

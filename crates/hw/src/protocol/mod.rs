@@ -444,6 +444,9 @@ pub const ST_FORCE_VALID: u16 = 1 << 6;
 pub const ST_TORQUE_VALID: u16 = 1 << 7;
 /// Status bit: the last command's torque was clamped to the torque limit.
 pub const ST_TORQUE_CLAMPED: u16 = 1 << 8;
+/// Reserved status bits 9–15: 0 in protocol 1.0; a feedback with any of them set is
+/// rejected whole ([`ProtocolError::BadField`] `feedback.status`).
+pub const ST_RESERVED_MASK: u16 = 0xFE00;
 /// All fault bits; any of them latches the brakes released until a fault reset.
 pub const ST_FAULT_MASK: u16 =
     ST_FAULT_OVERCURRENT | ST_FAULT_ENCODER | ST_FAULT_SUPPLY | ST_FAULT_OVERTEMP;
@@ -622,6 +625,12 @@ impl Message {
                     });
                 }
                 expect_len(ty, p, expected)?;
+                if status & ST_RESERVED_MASK != 0 {
+                    return Err(ProtocolError::BadField {
+                        field: "feedback.status",
+                        value: u32::from(status),
+                    });
+                }
                 let timestamp_us = r.u32();
                 let counts = [r.i32(), r.i32()];
                 let status = r.u16();

@@ -233,7 +233,7 @@ fn arb_message() -> impl Strategy<Value = Message> {
             proptest::option::of(any::<[i16; 2]>())
         )
             .prop_map(|(seq, ts, counts, status, rx, force, torque)| {
-                let mut status = status & !(ST_FORCE_VALID | ST_TORQUE_VALID);
+                let mut status = status & !(ST_FORCE_VALID | ST_TORQUE_VALID | ST_RESERVED_MASK);
                 if force.is_some() {
                     status |= ST_FORCE_VALID;
                 }
@@ -309,6 +309,50 @@ proptest! {
         let bit = bit % (8 * n);
         raw[bit / 8] ^= 1 << (bit % 8);
         prop_assert!(Message::parse(&FrameView::new_unchecked(&raw[..n])).is_err());
+    }
+}
+
+/// docs/protocol.md: status bits 9–15 are reserved (0), and a frame whose reserved bits
+/// are set is rejected whole.
+#[test]
+fn feedback_with_a_reserved_status_bit_is_rejected_whole() {
+    for bit in 9..16u16 {
+        let fb = Message::Feedback(Feedback {
+            seq: 9,
+            timestamp_us: 1000,
+            counts: [1, 2],
+            status: ST_ENABLED | (1 << bit),
+            ..Feedback::default()
+        });
+        let mut raw = [0u8; MAX_RAW_LEN];
+        let n = fb.emit(&mut raw).unwrap();
+        assert_eq!(
+            Message::parse(&FrameView::new_unchecked(&raw[..n])),
+            Err(ProtocolError::BadField {
+                field: "feedback.status",
+                value: u32::from(ST_ENABLED | (1 << bit)),
+            }),
+            "bit {bit}"
+        );
+    }
+}
+
+proptest! {
+    /// Any feedback with any reserved status bit set is rejected whole, with the status
+    /// named; with the reserved bits clear the same frame decodes.
+    #[test]
+    fn reserved_status_bits_reject_the_frame(msg in arb_message(), reserved in 1u16..=0x7F) {
+        if let Message::Feedback(mut f) = msg {
+            f.status |= reserved << 9;
+            let mut raw = [0u8; MAX_RAW_LEN];
+            let n = Message::Feedback(f).emit(&mut raw).unwrap();
+            let got = Message::parse(&FrameView::new_unchecked(&raw[..n]));
+            let rejected = matches!(got, Err(ProtocolError::BadField { field: "feedback.status", .. }));
+            prop_assert!(rejected, "status 0x{:04X}: {:?}", f.status, got);
+            f.status &= !ST_RESERVED_MASK;
+            let n = Message::Feedback(f).emit(&mut raw).unwrap();
+            prop_assert_eq!(Message::parse(&FrameView::new_unchecked(&raw[..n])), Ok(Message::Feedback(f)));
+        }
     }
 }
 

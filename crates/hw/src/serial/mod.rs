@@ -14,8 +14,30 @@
 //! sysfs and explains the fix, and [`SerialDevice::open`] collects that diagnostic in
 //! [`SerialDevice::diagnostics`] for the CLI to print.
 //!
+//! Beyond the transport, the driver guards what the host does with its answers:
+//!
+//! - **blind time** ([`SerialConfig::max_blind`]): a command is re-sent only within
+//!   `max_blind_ms` of the last accepted feedback; after that `read()` returns
+//!   [`SerialError::Blind`] and the loop releases. Re-sending also feeds the board's
+//!   watchdog, so without this bound a silent board would be held braking for as long as
+//!   the host kept re-sending;
+//! - **signals**: with [`SerialDevice::set_interrupt`] every wait (handshake, feedback)
+//!   checks the flag at least every millisecond and ends with an error of kind
+//!   [`ErrorKind::Interrupted`] once it is raised;
+//! - **the board's clock**: the timestamp is unwrapped with *signed* differences, so a
+//!   clock that runs backwards shows as a decreasing [`Sensors::timestamp_us`] (which the
+//!   loop's plausibility check rejects) instead of a huge forward step that made every
+//!   velocity ≈ 0; [`DeviceInfo::sensors`] says which hand sensors HelloAck declared, so
+//!   that a sample without them is a fault, not a zero reading;
+//! - **the release is confirmed**: [`Device::deactivate`] sends the release and waits
+//!   (re-sending it, `1 + retries` attempts of `reply_timeout`) for a feedback to it whose
+//!   status has `ENABLED` clear; otherwise [`SerialError::ReleaseUnconfirmed`].
+//!
 //! Panic contract: nothing here panics on any bytes from the board or any port error;
 //! everything is a [`SerialError`]. Buffers are allocated at construction, none per tick.
+
+mod config;
+pub use config::SerialConfig;
 
 use crate::port::RxBuffer;
 use crate::protocol::{
@@ -23,45 +45,15 @@ use crate::protocol::{
     CMD_FAULT_RESET, PROTOCOL_VERSION, ST_ENABLED, ST_FAULT_ENCODER, ST_FAULT_MASK,
     ST_FAULT_OVERCURRENT, ST_FAULT_OVERTEMP, ST_FAULT_SUPPLY, ST_WATCHDOG_TRIPPED,
 };
-use hapbrake_core::{BrakeCommand, Device, DeviceError, DeviceInfo, ErrorKind, Sensors, Vec2};
+use hapbrake_core::{
+    BrakeCommand, Device, DeviceError, DeviceInfo, ErrorKind, SensorSet, Sensors, Vec2,
+};
 use serialport::SerialPort;
 use std::io::{self, Write};
 use std::path::Path;
-use std::time::{Duration, Instant};
-
-/// Settings of a [`SerialDevice`].
-#[derive(Clone, Debug, PartialEq)]
-pub struct SerialConfig {
-    /// Baud rate, bit/s (the protocol is sized for 1 Mbaud).
-    pub baud_rate: u32,
-    /// How long `read()` waits for the feedback of one command before re-sending it.
-    pub reply_timeout: Duration,
-    /// How many times `read()` re-sends a command whose feedback did not come.
-    pub retries: u32,
-    /// How long `configure()` waits for each HelloAck.
-    pub handshake_timeout: Duration,
-    /// How many Hellos `configure()` sends before giving up.
-    pub handshake_attempts: u32,
-    /// Watchdog timeout asked of the board in every command, ms (clamped to 1..=1000).
-    pub watchdog_ms: u16,
-    /// Consecutive feedbacks with a non-advancing board timestamp tolerated before a
-    /// `Sensor` error.
-    pub max_stale_ticks: u32,
-}
-
-impl Default for SerialConfig {
-    fn default() -> Self {
-        SerialConfig {
-            baud_rate: 1_000_000,
-            reply_timeout: Duration::from_millis(3),
-            retries: 1,
-            handshake_timeout: Duration::from_millis(200),
-            handshake_attempts: 3,
-            watchdog_ms: 20,
-            max_stale_ticks: 3,
-        }
-    }
-}
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+use std::time::Instant;
 
 /// Counters of a [`SerialDevice`] (for the run's summary).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -134,6 +126,40 @@ pub enum SerialError {
         /// The status word.
         status: u16,
     },
+    /// No fresh feedback within `max_blind_ms` of the last one: the driver stopped
+    /// re-sending (the blind bound).
+    #[error(
+        "no fresh feedback from the board for {blind_us} µs (serial.max_blind_ms = {max_blind_ms} ms): stopped re-sending seq {seq} after {attempts} attempt(s){}",
+        last_bad_frame.map(|e| format!("; last bad frame: {e}")).unwrap_or_default()
+    )]
+    Blind {
+        /// The last seq sent.
+        seq: u16,
+        /// Time since the last accepted feedback, µs.
+        blind_us: u128,
+        /// The bound, ms.
+        max_blind_ms: f64,
+        /// Attempts made in this read.
+        attempts: u32,
+        /// Why the last undecodable frame received during the wait was rejected.
+        last_bad_frame: Option<protocol::ProtocolError>,
+    },
+    /// The board did not confirm the release: no feedback to it, or one that still
+    /// says `ENABLED`.
+    #[error("{}", match status {
+        Some(st) => format!("the board answered the release with status 0x{st:04X} (ENABLED) within {waited_us} µs ({attempts} attempt(s))"),
+        None => format!("no answer to the release within {waited_us} µs ({attempts} attempt(s)); the board's watchdog releases {watchdog_ms} ms after the last command it got"),
+    })]
+    ReleaseUnconfirmed {
+        /// The status of the last feedback to a release, if one came.
+        status: Option<u16>,
+        /// How long the driver waited, µs.
+        waited_us: u128,
+        /// Releases sent.
+        attempts: u32,
+        /// The watchdog in force, ms.
+        watchdog_ms: u16,
+    },
     /// The board timestamp stopped advancing: the samples are stale.
     #[error("stale sample: board timestamp stuck at {timestamp_us} µs for {ticks} ticks")]
     Stale {
@@ -185,9 +211,11 @@ impl DeviceError for SerialError {
             },
             SerialError::Io { source, .. } => match source.kind() {
                 io::ErrorKind::TimedOut => ErrorKind::Timeout,
+                io::ErrorKind::Interrupted => ErrorKind::Interrupted,
                 _ => ErrorKind::Disconnected,
             },
-            SerialError::Timeout { .. } => ErrorKind::Timeout,
+            SerialError::Timeout { .. } | SerialError::Blind { .. } => ErrorKind::Timeout,
+            SerialError::ReleaseUnconfirmed { .. } => ErrorKind::DeviceFault,
             SerialError::Protocol(_) => ErrorKind::Protocol,
             SerialError::Incompatible(_) => ErrorKind::Incompatible,
             SerialError::WatchdogTripped { .. } | SerialError::Fault { .. } => {
@@ -244,6 +272,7 @@ pub struct SerialDevice {
     prev: Option<(u32, [i32; 2])>,
     qdot: Vec2,
     time_us: u64,
+    last_fresh: Option<Instant>,
     stale_ticks: u32,
     last_feedback: Option<Feedback>,
     last_bad_frame: Option<protocol::ProtocolError>,
@@ -265,6 +294,10 @@ impl std::fmt::Debug for SerialDevice {
 fn release_command() -> Command {
     Command::default()
 }
+
+/// Where the unwrapped board clock starts, µs: 2³² µs (≈ 71.6 min) above zero, so that a
+/// board clock that runs backwards shows as a decrease instead of saturating at 0.
+const TIME_ORIGIN_US: u64 = 1 << 32;
 
 impl SerialDevice {
     /// Open `path` (8N1, no flow control) and check its latency timer.
@@ -300,13 +333,21 @@ impl SerialDevice {
             active: false,
             prev: None,
             qdot: Vec2::ZERO,
-            time_us: 0,
+            time_us: TIME_ORIGIN_US,
+            last_fresh: None,
             stale_ticks: 0,
             last_feedback: None,
             last_bad_frame: None,
             stats: SerialStats::default(),
             diagnostics: Vec::new(),
         }
+    }
+
+    /// End every wait of the driver early (an error of kind [`ErrorKind::Interrupted`])
+    /// once `flag` is raised: `hapbrake_rt::signal::wait_interrupt`'s flag. `None`: waits
+    /// run to their timeouts.
+    pub fn set_interrupt(&mut self, flag: Option<Arc<AtomicBool>>) {
+        self.rx.set_interrupt(flag);
     }
 
     /// Human-readable warnings about the link (the latency timer), for the CLI to print.
@@ -377,14 +418,21 @@ impl SerialDevice {
         }
     }
 
-    /// Wait for the feedback of the outstanding command, re-sending it on timeout.
+    /// Wait for the feedback of the outstanding command, re-sending it on timeout, but
+    /// never later than `max_blind` after the last accepted feedback.
     fn await_feedback(&mut self) -> Result<Feedback, SerialError> {
         let attempts = self.cfg.retries.saturating_add(1);
         self.last_bad_frame = None;
+        let start = Instant::now();
+        let blind_deadline = self.last_fresh.unwrap_or(start) + self.cfg.max_blind;
+        let mut made = 0;
         for attempt in 0..attempts {
             let seq = match self.outstanding {
                 Some(s) if attempt == 0 => s,
                 _ => {
+                    if Instant::now() >= blind_deadline {
+                        return Err(self.blind_error(made));
+                    }
                     if attempt > 0 {
                         self.stats.resends += 1;
                     }
@@ -392,17 +440,22 @@ impl SerialDevice {
                     self.send_command(c)?
                 }
             };
-            let deadline = Instant::now() + self.cfg.reply_timeout;
+            made += 1;
+            let deadline = (Instant::now() + self.cfg.reply_timeout).min(blind_deadline);
             while let Some(m) = self.recv_until(deadline)? {
                 match m {
                     Message::Feedback(f) if f.seq == seq => {
                         self.outstanding = None;
                         self.stats.feedbacks += 1;
                         self.stats.board_rx_errors = f.rx_errors;
+                        self.last_fresh = Some(Instant::now());
                         return Ok(f);
                     }
                     _ => self.stats.stale_frames += 1,
                 }
+            }
+            if Instant::now() >= blind_deadline && attempt + 1 < attempts {
+                return Err(self.blind_error(made));
             }
         }
         Err(SerialError::Timeout {
@@ -412,6 +465,17 @@ impl SerialDevice {
             attempts,
             last_bad_frame: self.last_bad_frame,
         })
+    }
+
+    fn blind_error(&self, attempts: u32) -> SerialError {
+        let since = self.last_fresh.unwrap_or_else(Instant::now);
+        SerialError::Blind {
+            seq: self.seq,
+            blind_us: since.elapsed().as_micros(),
+            max_blind_ms: self.cfg.max_blind.as_secs_f64() * 1e3,
+            attempts,
+            last_bad_frame: self.last_bad_frame,
+        }
     }
 
     fn check_status(&self, f: &Feedback) -> Result<(), SerialError> {
@@ -440,7 +504,8 @@ impl SerialDevice {
             (f64::from(f.counts[1]) * s1) as f32,
         );
         if let Some((pts, pc)) = self.prev {
-            let dt_us = f.timestamp_us.wrapping_sub(pts);
+            // signed: a clock that ran backwards is a negative step, not a 71-minute one
+            let dt_us = f.timestamp_us.wrapping_sub(pts) as i32;
             if dt_us == 0 {
                 self.stale_ticks += 1;
                 if self.stale_ticks >= self.cfg.max_stale_ticks {
@@ -449,6 +514,11 @@ impl SerialDevice {
                         ticks: self.stale_ticks,
                     });
                 }
+            } else if dt_us < 0 {
+                // no velocity from a negative interval; the decreasing timestamp is for
+                // the plausibility check to reject
+                self.stale_ticks = 0;
+                self.time_us = self.time_us.saturating_sub(u64::from(dt_us.unsigned_abs()));
             } else {
                 self.stale_ticks = 0;
                 let dt = f64::from(dt_us) * 1e-6;
@@ -458,7 +528,7 @@ impl SerialDevice {
                     (f64::from(d0) * s0 / dt) as f32,
                     (f64::from(d1) * s1 / dt) as f32,
                 );
-                self.time_us += u64::from(dt_us);
+                self.time_us = self.time_us.saturating_add(u64::from(dt_us.unsigned_abs()));
             }
         }
         self.prev = Some((f.timestamp_us, f.counts));
@@ -552,11 +622,16 @@ impl Device for SerialDevice {
         self.info = Some(ack);
         self.outstanding = None;
         self.prev = None;
+        self.last_fresh = None;
         Ok(DeviceInfo {
             protocol_version: ack.protocol_version,
             brakes: ack.brakes,
             counts_per_rev: ack.counts_per_rev,
             torque_limit: ack.torque_limit_mnm.map(|t| f32::from(t) * 1e-3),
+            sensors: SensorSet {
+                hand_force: ack.features & protocol::FEATURE_FORCE_SENSOR != 0,
+                hand_torque: ack.features & protocol::FEATURE_TORQUE_SENSOR != 0,
+            },
         })
     }
 
@@ -615,19 +690,43 @@ impl Device for SerialDevice {
 
     fn deactivate(&mut self) -> Result<(), SerialError> {
         self.active = false;
-        self.send_command(release_command())?;
-        // Best effort: the release is on the wire; wait briefly for its feedback so that
-        // the board has applied it, but a silent board is not an error here (its
-        // watchdog releases the brakes anyway).
-        let seq = self.seq;
-        let deadline = Instant::now() + self.cfg.reply_timeout;
-        while let Ok(Some(m)) = self.recv_until(deadline) {
-            if matches!(m, Message::Feedback(f) if f.seq == seq) {
-                self.outstanding = None;
-                break;
+        if self.info.is_none() {
+            // never configured: nothing was enabled by this host; a release on the wire
+            // does no harm (best effort, nothing to confirm it against)
+            let _ = self.send_command(release_command());
+            return Ok(());
+        }
+        // The release, and its confirmation from the board's own status: a feedback to
+        // it with ENABLED clear. Re-sent like any command; a board that stays silent or
+        // still says ENABLED is an error (the brake may still be engaged).
+        let start = Instant::now();
+        let attempts = self.cfg.retries.saturating_add(1);
+        let mut status = None;
+        for _ in 0..attempts {
+            let seq = self.send_command(release_command())?;
+            let deadline = Instant::now() + self.cfg.reply_timeout;
+            loop {
+                match self.recv_until(deadline) {
+                    Ok(Some(Message::Feedback(f))) if f.seq == seq => {
+                        self.outstanding = None;
+                        if f.status & ST_ENABLED == 0 {
+                            return Ok(());
+                        }
+                        status = Some(f.status);
+                        break;
+                    }
+                    Ok(Some(_)) => self.stats.stale_frames += 1,
+                    Ok(None) => break,
+                    Err(e) => return Err(e),
+                }
             }
         }
-        Ok(())
+        Err(SerialError::ReleaseUnconfirmed {
+            status,
+            waited_us: start.elapsed().as_micros(),
+            attempts,
+            watchdog_ms: self.cfg.watchdog_ms,
+        })
     }
 }
 

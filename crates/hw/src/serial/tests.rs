@@ -4,6 +4,18 @@ use serialport::TTYPort;
 use std::io::Read;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
+use std::time::Duration;
+
+/// A configuration whose timeouts suit a test machine: replies within `reply_ms`, one
+/// resend, a blind bound and watchdog that fit them.
+fn test_cfg(reply_ms: u64) -> SerialConfig {
+    SerialConfig {
+        reply_timeout: Duration::from_millis(reply_ms),
+        max_blind: Duration::from_millis(3 * reply_ms),
+        watchdog_ms: 1000,
+        ..Default::default()
+    }
+}
 
 fn ack(version: u16, brakes: u8) -> HelloAck {
     HelloAck {
@@ -21,10 +33,28 @@ fn ack(version: u16, brakes: u8) -> HelloAck {
 /// A board on the master end of a pty: counts advance by `speed` per command,
 /// timestamp by 1000 µs per command; `drop_first` commands are not answered.
 fn spawn_board(
-    mut port: TTYPort,
+    port: TTYPort,
     info: HelloAck,
     drop_first: u32,
     stop: Arc<AtomicBool>,
+) -> std::thread::JoinHandle<Vec<Command>> {
+    spawn_board_with(
+        port,
+        info,
+        stop,
+        Box::new(move |k, _| k as u32 > drop_first),
+    )
+}
+
+/// An edit of the board's feedback to command `k` (from 1): whether to send it at all.
+type Edit = Box<dyn FnMut(usize, &mut Message) -> bool + Send>;
+
+/// [`spawn_board`] with `edit` deciding over every feedback.
+fn spawn_board_with(
+    mut port: TTYPort,
+    info: HelloAck,
+    stop: Arc<AtomicBool>,
+    mut edit: Edit,
 ) -> std::thread::JoinHandle<Vec<Command>> {
     std::thread::spawn(move || {
         let mut board = BoardSession::new(info);
@@ -54,11 +84,8 @@ fn spawn_board(
                         t = t.wrapping_add(1000);
                         counts[0] += 10;
                         counts[1] -= 5;
-                        if seen.len() as u32 <= drop_first {
-                            None
-                        } else {
-                            Some(board.feedback(t, counts, Some([100, -200]), Some([5, -7])))
-                        }
+                        let mut m = board.feedback(t, counts, Some([100, -200]), Some([5, -7]));
+                        edit(seen.len(), &mut m).then_some(m)
                     }
                     _ => None,
                 };
@@ -82,13 +109,7 @@ fn handshake_tick_and_release_over_a_pty() {
     let (master, slave) = pair();
     let stop = Arc::new(AtomicBool::new(false));
     let h = spawn_board(master, ack(PROTOCOL_VERSION, 2), 0, stop.clone());
-    let mut dev = SerialDevice::from_port(
-        slave,
-        SerialConfig {
-            reply_timeout: Duration::from_millis(50),
-            ..Default::default()
-        },
-    );
+    let mut dev = SerialDevice::from_port(slave, test_cfg(50));
     let info = dev.configure().unwrap();
     assert_eq!(info.brakes, 2);
     assert_eq!(info.counts_per_rev, [4096, 4096]);
@@ -159,13 +180,7 @@ fn a_lost_feedback_is_recovered_by_resending() {
     let (master, slave) = pair();
     let stop = Arc::new(AtomicBool::new(false));
     let h = spawn_board(master, ack(PROTOCOL_VERSION, 2), 1, stop.clone());
-    let mut dev = SerialDevice::from_port(
-        slave,
-        SerialConfig {
-            reply_timeout: Duration::from_millis(20),
-            ..Default::default()
-        },
-    );
+    let mut dev = SerialDevice::from_port(slave, test_cfg(20));
     dev.configure().unwrap();
     dev.activate().unwrap();
     assert_eq!(dev.stats().resends, 1);
@@ -187,6 +202,190 @@ fn silent_board_times_out() {
     let e = dev.configure().unwrap_err();
     assert_eq!(e.kind(), ErrorKind::Timeout);
     assert!(e.to_string().contains("HelloAck"), "{e}");
+}
+
+/// Issue 13, item 1: a board that goes silent is not held braking by re-sends beyond
+/// `max_blind`, however many retries are allowed.
+#[test]
+fn a_silent_board_is_not_kept_braking_beyond_the_blind_bound() {
+    let (master, slave) = pair();
+    let stop = Arc::new(AtomicBool::new(false));
+    // HelloAck, activate's feedback, then 5 ticks answered; silent from command 7 on
+    let h = spawn_board_with(
+        master,
+        ack(PROTOCOL_VERSION, 2),
+        stop.clone(),
+        Box::new(|k, _| k <= 6),
+    );
+    let cfg = SerialConfig {
+        reply_timeout: Duration::from_millis(4),
+        retries: 100,
+        max_blind: Duration::from_millis(40),
+        watchdog_ms: 1000,
+        ..Default::default()
+    };
+    let mut dev = SerialDevice::from_port(slave, cfg);
+    dev.configure().unwrap();
+    dev.activate().unwrap();
+    let e = loop {
+        match dev.read() {
+            Ok(_) => dev.write(&BrakeCommand::new(Vec2::new(0.3, 0.3))).unwrap(),
+            Err(e) => break e,
+        }
+    };
+    assert!(matches!(e, SerialError::Blind { .. }), "{e}");
+    assert_eq!(e.kind(), ErrorKind::Timeout);
+    assert!(e.to_string().contains("serial.max_blind_ms = 40"), "{e}");
+    // at most max_blind / reply_timeout resends (+1 for the rounding), not 100
+    let resends = dev.stats().resends;
+    assert!((1..=11).contains(&resends), "{resends} resends");
+    stop.store(true, Ordering::Relaxed);
+    let seen = h.join().unwrap();
+    assert!(
+        seen.len() <= 6 + 1 + 11,
+        "{} commands on the wire",
+        seen.len()
+    );
+}
+
+/// Issue 13, item 2: a raised interrupt flag ends a long wait at once, with its own kind.
+#[test]
+fn an_interrupt_ends_a_wait_at_once() {
+    let (master, slave) = pair();
+    let stop = Arc::new(AtomicBool::new(false));
+    let h = spawn_board_with(
+        master,
+        ack(PROTOCOL_VERSION, 2),
+        stop.clone(),
+        Box::new(|k, _| k <= 3),
+    );
+    let cfg = SerialConfig {
+        reply_timeout: Duration::from_millis(900),
+        retries: 0,
+        max_blind: Duration::from_millis(950),
+        watchdog_ms: 1000,
+        ..Default::default()
+    };
+    let mut dev = SerialDevice::from_port(slave, cfg);
+    let flag = Arc::new(AtomicBool::new(false));
+    dev.set_interrupt(Some(flag.clone()));
+    dev.configure().unwrap();
+    dev.activate().unwrap();
+    dev.read().unwrap();
+    dev.write(&BrakeCommand::new(Vec2::new(0.3, 0.3))).unwrap();
+    dev.read().unwrap();
+    dev.write(&BrakeCommand::new(Vec2::new(0.3, 0.3))).unwrap();
+    let f = flag.clone();
+    let raiser = std::thread::spawn(move || {
+        std::thread::sleep(Duration::from_millis(50));
+        f.store(true, Ordering::Relaxed);
+        Instant::now()
+    });
+    let e = dev.read().unwrap_err();
+    let raised = raiser.join().unwrap();
+    let late = raised.elapsed();
+    assert_eq!(e.kind(), ErrorKind::Interrupted, "{e}");
+    // generous for a loaded machine; the wait itself would be 900 ms
+    assert!(
+        late < Duration::from_millis(600),
+        "returned {late:?} after the flag"
+    );
+    stop.store(true, Ordering::Relaxed);
+    h.join().unwrap();
+}
+
+/// Issue 13, item 4: the release is confirmed from the board's own status.
+#[test]
+fn the_release_must_be_confirmed_by_the_board() {
+    // a board that answers everything with ENABLED set, releases included
+    let (master, slave) = pair();
+    let stop = Arc::new(AtomicBool::new(false));
+    let h = spawn_board_with(
+        master,
+        ack(PROTOCOL_VERSION, 2),
+        stop.clone(),
+        Box::new(|_, m| {
+            if let Message::Feedback(f) = m {
+                f.status |= ST_ENABLED;
+            }
+            true
+        }),
+    );
+    let mut dev = SerialDevice::from_port(slave, test_cfg(50));
+    dev.configure().unwrap();
+    dev.activate().unwrap();
+    dev.read().unwrap();
+    dev.write(&BrakeCommand::new(Vec2::new(0.3, 0.3))).unwrap();
+    let e = dev.deactivate().unwrap_err();
+    assert!(
+        matches!(e, SerialError::ReleaseUnconfirmed { status: Some(s), attempts: 2, .. } if s & ST_ENABLED != 0),
+        "{e}"
+    );
+    assert!(e.to_string().contains("(ENABLED)"), "{e}");
+    stop.store(true, Ordering::Relaxed);
+    let seen = h.join().unwrap();
+    assert!(
+        seen.iter().rev().take(2).all(|c| !c.enable()),
+        "two releases sent"
+    );
+    // an honest board confirms
+    let (master, slave) = pair();
+    let stop = Arc::new(AtomicBool::new(false));
+    let h = spawn_board(master, ack(PROTOCOL_VERSION, 2), 0, stop.clone());
+    let mut dev = SerialDevice::from_port(slave, test_cfg(50));
+    dev.configure().unwrap();
+    dev.activate().unwrap();
+    dev.read().unwrap();
+    dev.write(&BrakeCommand::new(Vec2::new(0.3, 0.3))).unwrap();
+    dev.deactivate().unwrap();
+    stop.store(true, Ordering::Relaxed);
+    h.join().unwrap();
+}
+
+/// Issue 13, item 3: the board's clock is unwrapped with signed steps (a clock that runs
+/// backwards gives decreasing timestamps), and HelloAck's features are declared sensors.
+#[test]
+fn a_backwards_clock_shows_and_features_are_declared() {
+    let (master, slave) = pair();
+    let stop = Arc::new(AtomicBool::new(false));
+    let mut info = ack(PROTOCOL_VERSION, 2);
+    info.features = protocol::FEATURE_TORQUE_SENSOR;
+    let h = spawn_board_with(
+        master,
+        info,
+        stop.clone(),
+        Box::new(|k, m| {
+            if let Message::Feedback(f) = m {
+                // from command 5 on the clock runs backwards by 1 ms per command
+                if k >= 5 {
+                    f.timestamp_us = 10_000u32.wrapping_sub(1000 * k as u32);
+                }
+            }
+            true
+        }),
+    );
+    let mut dev = SerialDevice::from_port(slave, test_cfg(50));
+    let di = dev.configure().unwrap();
+    assert_eq!(
+        di.sensors,
+        SensorSet {
+            hand_torque: true,
+            hand_force: false
+        }
+    );
+    dev.activate().unwrap();
+    let mut t = Vec::new();
+    for _ in 0..6 {
+        t.push(dev.read().unwrap().timestamp_us);
+        dev.write(&BrakeCommand::RELEASE).unwrap();
+    }
+    assert!(t[1] > t[0] && t[2] > t[1], "{t:?}");
+    assert!(
+        t[4] < t[3] && t[5] < t[4],
+        "decreasing once the clock runs back: {t:?}"
+    );
+    stop.store(true, Ordering::Relaxed);
+    h.join().unwrap();
 }
 
 #[test]

@@ -1343,6 +1343,8 @@ impl<B: CanBus> Device for CanopenDevice<B> {
                 let n = &self.nodes[i];
                 (f64::from(n.rated_mnm) * f64::from(n.max_permille) * 1e-6) as f32
             }),
+            // CiA 402 drives carry no hand sensors
+            sensors: hapbrake_core::SensorSet::NONE,
         };
         self.info = Some(info);
         Ok(info)

@@ -39,6 +39,8 @@ pub mod probe;
 #[cfg(feature = "std")]
 pub mod sdo;
 #[cfg(feature = "std")]
+pub mod timing;
+#[cfg(feature = "std")]
 pub use config::{CanopenConfig, ConfigError, DriveOptions, EmcyPolicy, EncoderResolution, Units};
 #[cfg(feature = "std")]
 pub use master::{CanopenDevice, CanopenDeviceError};

@@ -397,6 +397,9 @@ mod bus {
                 SlcanBusError::Io { source, .. } if source.kind() == io::ErrorKind::TimedOut => {
                     ErrorKind::Timeout
                 }
+                SlcanBusError::Io { source, .. } if source.kind() == io::ErrorKind::Interrupted => {
+                    ErrorKind::Interrupted
+                }
                 SlcanBusError::Io { .. } => ErrorKind::Disconnected,
                 SlcanBusError::NoAnswer { .. } => ErrorKind::Timeout,
                 SlcanBusError::Rejected { .. } | SlcanBusError::Codec(_) => ErrorKind::Protocol,
@@ -476,6 +479,16 @@ mod bus {
             bus.command(Command::Bitrate(code), "Sn")?;
             bus.command(Command::Open, "O")?;
             Ok(bus)
+        }
+
+        /// End every wait of the bus early (an error of kind `Interrupted`) once `flag`
+        /// is raised: `hapbrake_rt::signal::wait_interrupt`'s flag, so that SIGINT is not
+        /// held up by a PDO or SDO timeout. `None`: waits run to their timeouts.
+        pub fn set_interrupt(
+            &mut self,
+            flag: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
+        ) {
+            self.rx.set_interrupt(flag);
         }
 
         fn command(&mut self, cmd: Command, name: &'static str) -> Result<(), SlcanBusError> {
