@@ -87,7 +87,7 @@ pub struct RunSummary {
     /// Stalls of the host: ticks that woke `loop.stall_periods` periods or more late (each
     /// released the brakes; with `loop.on_stall = "resume"` the run went on).
     pub stalls: u64,
-    /// The longest stall, ms (how late its tick woke; 0 without stalls).
+    /// The longest stall, ms, rounded to 1 µs (how late its tick woke; 0 without stalls).
     pub max_stall_ms: f64,
     /// Wake-up lateness, µs.
     pub jitter_us: Quantiles,
@@ -160,7 +160,7 @@ impl<E> RunReport<E> {
             missed_deadlines: o.map_or(0, |o| o.missed_deadlines),
             overruns: o.map_or(0, |o| o.overruns),
             stalls: o.map_or(0, |o| o.stalls),
-            max_stall_ms: o.map_or(0.0, |o| o.max_stall_ns as f64 * 1e-6),
+            max_stall_ms: o.map_or(0.0, |o| (o.max_stall_ns as f64 * 1e-3).round() / 1e3),
             jitter_us: st.lateness.summary(),
             period_error_us: st.period_error.summary(),
             compute_us: ComputeSummary {

@@ -525,8 +525,12 @@ fn late_frame_beyond_the_timeout_is_a_device_error() {
         msg.contains("Timeout") && msg.to_lowercase().contains("no feedback from the board"),
         "{msg}"
     );
+    // the late frame of seq 300 reaches the host after it resent: either hint is right
+    // (nothing came: check the cable; old frames came: the board runs behind), and both
+    // name the setting that a merely slow board needs
     assert!(
-        msg.contains("check the cable") && msg.contains("serial.reply_timeout_ms"),
+        (msg.contains("check the cable") || msg.contains("runs behind"))
+            && msg.contains("serial.reply_timeout_ms"),
         "what to do: {msg}"
     );
 }

@@ -359,7 +359,9 @@ fn a_board_answering_an_earlier_command_is_not_told_to_check_the_cable() {
     let mut cmd = run_cmd(&emu.backend(), &log, 5.0);
     // a loaded machine's pty must not time out before seq 300 (the fault matrix's margin)
     cmd.args(["--set", "loop.max_consecutive_misses=1000000"])
-        .args(["--set", "serial.reply_timeout_ms=250"]);
+        .args(["--set", "serial.reply_timeout_ms=250"])
+        .args(["--set", "serial.max_blind_ms=600"])
+        .args(["--set", "serial.watchdog_ms=1000"]);
     let o = Bounded::spawn(cmd, "behind").wait(Duration::from_secs(30));
     o.expect(3, "device_error");
     let msg = o.error_line();
