@@ -25,6 +25,10 @@ use crate::field;
 /// for the same reason. Booleans are written `0`/`1`; `region` as
 /// [`Region::as_str`] (`none`, `full`, `approximate`, `active`).
 ///
+/// `Record::default()` is all zeros (`false`, region `none`, tick 0, `missed` unknown);
+/// a writer starts from [`Record::UNKNOWN`] instead, so that what it does not fill stays
+/// empty.
+///
 /// Types follow the sources: what the `f32` controller measured or computed is `f32`
 /// (its exact value survives the file), the simulator's physics and the time are `f64`.
 ///
