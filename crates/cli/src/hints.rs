@@ -51,16 +51,22 @@ impl<B: hapbrake_hw::can::CanBus> Link for hapbrake_hw::can::canopen::CanopenDev
 
 impl Link for hapbrake_sim::SimDevice {}
 
-/// The OS error code and the kind of the first I/O error in `e`'s chain (serialport's
-/// errors count: their kind says `NotFound`, `PermissionDenied`, …).
-fn io_cause(e: &(dyn Error + 'static)) -> (Option<i32>, Option<std::io::ErrorKind>, String) {
+use nix::errno::Errno;
+
+/// The OS error (as `nix`'s [`Errno`]) and the kind of the first I/O error in `e`'s chain
+/// (serialport's errors count: their kind says `NotFound`, `PermissionDenied`, …).
+fn io_cause(e: &(dyn Error + 'static)) -> (Option<Errno>, Option<std::io::ErrorKind>, String) {
     let mut cur: Option<&(dyn Error + 'static)> = Some(e);
     let mut text = String::new();
     while let Some(err) = cur {
         text.push_str(&err.to_string());
         text.push('\n');
         if let Some(io) = err.downcast_ref::<std::io::Error>() {
-            return (io.raw_os_error(), Some(io.kind()), text);
+            return (
+                io.raw_os_error().map(Errno::from_raw),
+                Some(io.kind()),
+                text,
+            );
         }
         if let Some(sp) = err.downcast_ref::<hapbrake_hw::serialport::Error>() {
             let kind = match sp.kind() {
@@ -81,27 +87,27 @@ pub fn device_open(backend_kind: &str, target: &str, e: &(dyn Error + 'static)) 
     let (errno, kind, text) = io_cause(e);
     let hint = if backend_kind == "can" {
         match errno {
-            Some(19) => format!(
+            Some(Errno::ENODEV) => format!(
                 "no network interface {target}: list them with `ip link`; for a virtual bus: `ip link add dev {target} type vcan && ip link set up {target}`"
             ),
-            Some(97) => "this kernel has no SocketCAN (`modprobe can_raw`), or use an SLCAN adapter with --backend slcan:PATH".to_string(),
-            Some(100) => format!(
+            Some(Errno::EAFNOSUPPORT) => "this kernel has no SocketCAN (`modprobe can_raw`), or use an SLCAN adapter with --backend slcan:PATH".to_string(),
+            Some(Errno::ENETDOWN) => format!(
                 "interface {target} is down: `ip link set {target} up type can bitrate 1000000`"
             ),
-            Some(1) | Some(13) => "no permission to open a CAN socket".to_string(),
+            Some(Errno::EPERM | Errno::EACCES) => "no permission to open a CAN socket".to_string(),
             _ => String::new(),
         }
     } else if text.contains("exclusive lock")
         || text.contains("shared lock")
-        || errno == Some(16)
+        || errno == Some(Errno::EBUSY)
         || text.contains("Device or resource busy")
     {
         format!("the port is in use by another program: close it (`fuser {target}` shows which)")
-    } else if kind == Some(K::NotFound) || errno == Some(2) {
+    } else if kind == Some(K::NotFound) || errno == Some(Errno::ENOENT) {
         "check the path and that the device is plugged in (`ls /dev/serial/by-id/`)".to_string()
-    } else if kind == Some(K::PermissionDenied) || errno == Some(13) {
+    } else if kind == Some(K::PermissionDenied) || errno == Some(Errno::EACCES) {
         "add your user to the `dialout` group (`sudo usermod -aG dialout $USER`, then log in again) or give the device a udev rule".to_string()
-    } else if errno == Some(25)
+    } else if errno == Some(Errno::ENOTTY)
         || text.contains("Not a typewriter")
         || text.contains("Inappropriate ioctl")
     {

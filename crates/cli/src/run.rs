@@ -108,7 +108,7 @@ pub struct RunResult {
     /// The process exit code.
     pub code: ExitCode,
     /// The summary object (`ticks`, `jitter_us`, `exit_reason`, …).
-    pub summary: serde_json::Value,
+    pub summary: RunJson,
     /// The same in one line, for a terminal.
     pub line: String,
     /// Why the run did not complete (printed as `hapbrake: error: …`).
@@ -193,7 +193,15 @@ pub fn execute(args: &RunArgs) -> Result<RunResult, CliError> {
                 eprintln!("hapbrake: warning: serial:{path}: {d}");
             }
             dev.set_interrupt(Some(waits.clone()));
-            drive(&mut dev, &setup, ctrl, args, args.duration, &stop, Some(waits))
+            drive(
+                &mut dev,
+                &setup,
+                ctrl,
+                args,
+                args.duration,
+                &stop,
+                Some(waits),
+            )
         }
         Backend::Can(iface) => {
             let bus = hapbrake_hw::can::socketcan::SocketCanBus::open(iface).map_err(|e| {
@@ -206,13 +214,22 @@ pub fn execute(args: &RunArgs) -> Result<RunResult, CliError> {
         }
         Backend::Slcan(path) => {
             let c = setup.canopen.clone();
-            let mut bus = hapbrake_hw::can::slcan::SlcanBus::open(path, c.bitrate).map_err(|e| {
-                let hint = crate::hints::device_open("slcan", path, &e);
-                CliError::new(ExitCode::Device, format!("slcan:{path}: {e}{hint}"))
-            })?;
+            let mut bus =
+                hapbrake_hw::can::slcan::SlcanBus::open(path, c.bitrate).map_err(|e| {
+                    let hint = crate::hints::device_open("slcan", path, &e);
+                    CliError::new(ExitCode::Device, format!("slcan:{path}: {e}{hint}"))
+                })?;
             bus.set_interrupt(Some(waits.clone()));
             let mut dev = hapbrake_hw::can::canopen::CanopenDevice::new(bus, c);
-            let r = drive(&mut dev, &setup, ctrl, args, args.duration, &stop, Some(waits));
+            let r = drive(
+                &mut dev,
+                &setup,
+                ctrl,
+                args,
+                args.duration,
+                &stop,
+                Some(waits),
+            );
             canopen_warnings(&mut dev, r)
         }
     }
@@ -235,9 +252,10 @@ pub fn check_log_path(args: &RunArgs, setup: &Setup) -> Result<(), CliError> {
         inputs.push((c.as_path(), "the configuration file (--config)".into()));
     }
     match &args.backend {
-        Backend::Serial(p) | Backend::Slcan(p) => {
-            inputs.push((Path::new(p), format!("the device (--backend {})", args.backend)))
-        }
+        Backend::Serial(p) | Backend::Slcan(p) => inputs.push((
+            Path::new(p),
+            format!("the device (--backend {})", args.backend),
+        )),
         Backend::Sim | Backend::Can(_) => {}
     }
     for (i, d) in [&setup.canopen.drive1, &setup.canopen.drive2]
@@ -306,9 +324,7 @@ fn canopen_warnings<B: hapbrake_hw::can::CanBus>(
         );
     }
     r.map(|mut r| {
-        if let Some(o) = r.summary.as_object_mut() {
-            o.insert("emcy_warnings".into(), serde_json::json!(counts));
-        }
+        r.summary.emcy_warnings = Some(counts);
         r
     })
 }
@@ -400,7 +416,7 @@ where
         });
     }
     let layers = &setup.layers;
-    let summary = Summary {
+    let summary = RunJson {
         backend: args.backend.to_string(),
         config: layers.base().to_string(),
         overlays: layers.overlays().iter().map(ToString::to_string).collect(),
@@ -413,12 +429,13 @@ where
         run: report.summary(),
         log: args.log.as_ref().map(|p| p.display().to_string()),
         exit_code: exit.code(),
-        error: message.as_deref(),
+        error: message.clone(),
+        emcy_warnings: None,
     };
     Ok(RunResult {
         code: exit,
         line: report.summary().to_string(),
-        summary: crate::json_value(&summary)?,
+        summary,
         message,
     })
 }
@@ -476,26 +493,47 @@ fn outcome_message<E: Display>(
     (ExitCode::from(&run.session.reason), run.message(b, hint))
 }
 
-/// The `--json` object: what the command line knows around the runtime's own summary
-/// (docs/cli.md lists every key).
-#[derive(serde::Serialize)]
-struct Summary<'a> {
-    backend: String,
+/// The `--json` object of `hapbrake run` (docs/cli.md lists every key): what the command
+/// line knows around the runtime's own [`hapbrake_rt::RunSummary`] (flattened into it).
+/// Typed and serialised once: its [`Display`](std::fmt::Display) is the JSON line.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct RunJson {
+    /// The backend (`sim`, `serial:PATH`, …).
+    pub backend: String,
     /// The base configuration: the `--config` file, or the built-in default.
-    config: String,
+    pub config: String,
     /// The overlays that gave a value (`configs/sim-device.toml (built in)`).
-    overlays: Vec<String>,
+    pub overlays: Vec<String>,
     /// The user's overrides as given (`--set …`, `--controller …`).
-    sets: Vec<String>,
-    controller: &'static str,
-    rate_hz: f64,
+    pub sets: Vec<String>,
+    /// The controller kind ([`ControllerKind::as_str`](hapbrake_core::ControllerKind::as_str)).
+    pub controller: &'static str,
+    /// Control rate, Hz.
+    pub rate_hz: f64,
     /// ΔE_nd actually used, J (after `"auto"` is resolved; shortest f32 form).
-    delta_e_nd: f64,
-    ve_rate_hz: f64,
-    duration_s: Option<f64>,
+    pub delta_e_nd: f64,
+    /// VE update rate, Hz.
+    pub ve_rate_hz: f64,
+    /// The requested duration, s (`null`: until interrupted).
+    pub duration_s: Option<f64>,
+    /// What the runtime reports.
     #[serde(flatten)]
-    run: hapbrake_rt::RunSummary,
-    log: Option<String>,
-    exit_code: u8,
-    error: Option<&'a str>,
+    pub run: hapbrake_rt::RunSummary,
+    /// The CSV log's path.
+    pub log: Option<String>,
+    /// The process exit code.
+    pub exit_code: u8,
+    /// Why the run did not complete.
+    pub error: Option<String>,
+    /// CANopen backends: the EMCY warnings each drive sent.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub emcy_warnings: Option<[u64; 2]>,
+}
+
+impl std::fmt::Display for RunJson {
+    /// The JSON object on one line.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let text = serde_json::to_string(self).map_err(|_| std::fmt::Error)?;
+        f.write_str(&text)
+    }
 }

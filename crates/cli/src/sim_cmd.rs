@@ -14,7 +14,8 @@
 //! then applies its preset: `tilted-wall` and `curved-wall` replace the environment and the
 //! hand's path. The JSON summary (docs/cli.md) reports the values used.
 //!
-//! `--log` writes one CSV row per control tick (columns: `hapbrake_sim::scenario::CSV_COLUMNS`).
+//! `--log` writes one CSV row per control tick: the record contract of `hapbrake-record`
+//! (`hapbrake_record::COLUMNS`, docs/cli.md).
 //! `--plot` draws the paper's panels with basic and indirect side by side (and direct, when
 //! it is the chosen controller): the other controllers are run on the same scenario.
 
@@ -23,13 +24,15 @@ use std::path::PathBuf;
 use clap::Args;
 use hapbrake_config::{Overlay, Override, Setup};
 use hapbrake_core::ControllerKind;
-use hapbrake_sim::scenario::{write_csv, Metrics, Record, Scenario, ScenarioName};
+use hapbrake_record::RecordWriter;
+use hapbrake_sim::scenario::{Metrics, Record, Scenario, ScenarioName};
 use hapbrake_sim::SimError;
 use rayon::prelude::*;
 
 use crate::args::{controller_flag, controller_kind, ConfigArgs};
-use crate::plot::{panels_for, render, Column, Table};
+use crate::plot::write_figure;
 use crate::{CliError, ExitCode};
+use hapbrake_plot::{panels_for, Column, Figure};
 
 /// Arguments of `hapbrake sim` (docs/cli.md).
 #[derive(Args, Debug, Clone)]
@@ -143,10 +146,14 @@ pub fn run(args: SimArgs) -> Result<(), CliError> {
         .map_err(sim_error)?;
     let (_, records, metrics) = runs.remove(0);
     if let Some(path) = &args.log {
-        let f = std::fs::File::create(path)
-            .map_err(|e| CliError::new(ExitCode::Failure, format!("{}: {e}", path.display())))?;
-        write_csv(std::io::BufWriter::new(f), &records)
-            .map_err(|e| CliError::new(ExitCode::Failure, format!("{}: {e}", path.display())))?;
+        let fail = |e: std::io::Error| {
+            CliError::new(ExitCode::Failure, format!("{}: {e}", path.display()))
+        };
+        let mut w = RecordWriter::new(std::fs::File::create(path).map_err(fail)?).map_err(fail)?;
+        for r in &records {
+            w.write(r).map_err(fail)?;
+        }
+        w.flush().map_err(fail)?;
     }
     if let Some(path) = &args.plot {
         let mut all = vec![(chosen, &records)];
@@ -165,29 +172,26 @@ pub fn run(args: SimArgs) -> Result<(), CliError> {
                 title: if name == ScenarioName::SdofSpring {
                     "SDOF brake interface (Fig. 4)".to_string()
                 } else {
-                    format!("{} interface", k.as_str())
+                    column_title(*k).to_string()
                 },
-                panels: panels_for(
-                    &Table::from_records(r),
-                    (!wall.is_empty()).then(|| wall.clone()),
-                ),
+                panels: panels_for(r, (!wall.is_empty()).then(|| wall.clone())),
             })
             .collect();
         let title = if name == ScenarioName::SdofSpring {
             format!(
-                "sdof-spring: k_s = {:e} N/m, T = {} s, imposed velocity",
-                scenario.sdof.stiffness_n_m, scenario.sdof.period_s
+                "sdof-spring: k_{{s}} = {} N/m, T = {} s, imposed velocity",
+                sci(&format!("{:e}", scenario.sdof.stiffness_n_m)),
+                scenario.sdof.period_s
             )
         } else {
             format!(
-                "{}: VE at {} Hz, ΔE_nd = {:e} J",
+                "{}: VE at {} Hz, ΔE_{{nd}} = {} J",
                 name.as_str(),
                 scenario.ve_rate_hz(),
-                scenario.controller.delta_e_nd
+                sci(&format!("{:e}", scenario.controller.delta_e_nd))
             )
         };
-        std::fs::write(path, render(&title, &columns))
-            .map_err(|e| CliError::new(ExitCode::Failure, format!("{}: {e}", path.display())))?;
+        write_figure(&Figure { title, columns }, path)?;
     }
     if args.json {
         println!("{}", crate::json_value(&metrics)?);
@@ -195,6 +199,32 @@ pub fn run(args: SimArgs) -> Result<(), CliError> {
         print_summary(&metrics);
     }
     Ok(())
+}
+
+/// A column's title: the paper's names of the interfaces.
+fn column_title(k: ControllerKind) -> &'static str {
+    match k {
+        ControllerKind::Basic => "basic interface",
+        ControllerKind::Indirect => "indirect interface (eq. 16)",
+        ControllerKind::Direct => "direct interface (eq. 10)",
+        ControllerKind::Bounded => "bounded interface",
+    }
+}
+
+/// A number's shortest text with its exponent as a power of ten: `-1e-6` → `−10⁻⁶`,
+/// `2.5e7` → `2.5·10⁷`, `0.01` → `0.01`.
+fn sci(text: &str) -> String {
+    let Some((m, e)) = text.split_once('e') else {
+        return text.replace('-', "−");
+    };
+    let p = e
+        .parse::<i32>()
+        .map_or_else(|_| e.to_string(), hapbrake_plot::markup::superscript);
+    match m {
+        "1" => format!("10{p}"),
+        "-1" => format!("−10{p}"),
+        _ => format!("{}·10{p}", m.replace('-', "−")),
+    }
 }
 
 /// Print metrics as aligned `key  value` lines.

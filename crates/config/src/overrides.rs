@@ -314,7 +314,9 @@ mod tests {
         // the range's own scale wins over the default; one step is refused
         let lin = Range::parse("a=1..3:3:lin", Scale::Log).unwrap().unwrap();
         assert_eq!(lin.values, ["1", "2", "3"]);
-        let log = Range::parse("a=1..100:3:log", Scale::Linear).unwrap().unwrap();
+        let log = Range::parse("a=1..100:3:log", Scale::Linear)
+            .unwrap()
+            .unwrap();
         assert_eq!(log.values, ["1", "10", "100"]);
         assert!(Range::parse("a=1..2:1", Scale::Linear).is_err());
         assert!(Range::parse("a=1..2:3:cubic", Scale::Linear).is_err());

@@ -175,7 +175,13 @@ impl Default for LoopConfig {
 }
 
 /// `lo ≤ x ≤ hi`, finite.
-fn within(field: &'static str, x: f64, lo: f64, hi: f64, allowed: &'static str) -> Result<(), Invalid> {
+fn within(
+    field: &'static str,
+    x: f64,
+    lo: f64,
+    hi: f64,
+    allowed: &'static str,
+) -> Result<(), Invalid> {
     if x.is_finite() && (lo..=hi).contains(&x) {
         Ok(())
     } else {
@@ -184,7 +190,13 @@ fn within(field: &'static str, x: f64, lo: f64, hi: f64, allowed: &'static str) 
 }
 
 /// Both coordinates `lo ≤ x ≤ hi`, finite.
-fn pair(field: &'static str, x: [f64; 2], lo: f64, hi: f64, allowed: &'static str) -> Result<(), Invalid> {
+fn pair(
+    field: &'static str,
+    x: [f64; 2],
+    lo: f64,
+    hi: f64,
+    allowed: &'static str,
+) -> Result<(), Invalid> {
     for (i, xi) in x.iter().enumerate() {
         within(field, *xi, lo, hi, allowed).map_err(|e| e.at(i as u8))?;
     }
@@ -385,7 +397,10 @@ mod tests {
         .validate(1000.0)
         .unwrap_err();
         assert_eq!(e.field, "loop.stall_periods");
-        assert!(e.to_string().contains("loop.max_consecutive_misses = 10"), "{e}");
+        assert!(
+            e.to_string().contains("loop.max_consecutive_misses = 10"),
+            "{e}"
+        );
         let e = LoopConfig {
             workspace_min: [0.0, f64::NAN],
             ..d.clone()

@@ -1416,8 +1416,8 @@ fn nan_sensor_is_a_safety_fault() {
         let r = r.expect("the session ran");
         let m = r.message.clone().unwrap_or_default();
         assert_eq!(r.code, hapbrake_cli::ExitCode::Fault, "{m}");
-        assert_eq!(r.summary["exit_reason"], "sensor_not_finite");
-        assert_eq!(r.summary["ticks"], 700);
+        assert_eq!(r.summary.run.exit_reason, "sensor_not_finite");
+        assert_eq!(r.summary.run.ticks, 700);
         assert!(
             m.contains("NaN or infinite")
                 && m.contains("at tick 700")
@@ -1429,7 +1429,7 @@ fn nan_sensor_is_a_safety_fault() {
         let rows = read_log(&log);
         assert_eq!(rows.len(), 700, "rows in the log");
         // tick 700 at 0.699 s, later by what stalls of the machine re-phased (drift)
-        let drift = r.summary["drift_us"].as_f64().unwrap() * 1e-6;
+        let drift = r.summary.run.drift_us * 1e-6;
         let t = rows.last().unwrap().t;
         assert!((t - 0.699 - drift).abs() < 0.05, "t {t}, drift {drift}");
         assert_eq!(rows.last().unwrap().tau, [0.0, 0.0]);

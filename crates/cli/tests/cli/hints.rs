@@ -2,18 +2,19 @@
 //! the error's OS code or kind and what the driver saw on the link.
 
 use hapbrake_cli::hints::{device_fault, device_open, LinkFacts};
+use nix::errno::Errno;
 
 #[test]
 fn open_hints() {
-    let e = std::io::Error::from_raw_os_error(2);
+    let e = std::io::Error::from_raw_os_error(Errno::ENOENT as i32);
     assert!(device_open("serial", "/dev/x", &e).contains("plugged in"));
-    let e = std::io::Error::from_raw_os_error(13);
+    let e = std::io::Error::from_raw_os_error(Errno::EACCES as i32);
     assert!(device_open("serial", "/dev/x", &e).contains("dialout"));
-    let e = std::io::Error::from_raw_os_error(19);
+    let e = std::io::Error::from_raw_os_error(Errno::ENODEV as i32);
     assert!(device_open("can", "vcan9", &e).contains("ip link add dev vcan9"));
-    let e = std::io::Error::from_raw_os_error(97);
+    let e = std::io::Error::from_raw_os_error(Errno::EAFNOSUPPORT as i32);
     assert!(device_open("can", "can0", &e).contains("slcan:"));
-    let e = std::io::Error::from_raw_os_error(5);
+    let e = std::io::Error::from_raw_os_error(Errno::EIO as i32);
     assert_eq!(device_open("serial", "/dev/x", &e), "");
     use hapbrake_core::ErrorKind as K;
     assert!(device_fault(

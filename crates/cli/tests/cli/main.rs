@@ -18,6 +18,7 @@
 //!   `--print-config`, the JSON without f32 noise, the serial hints);
 //! - [`subcommands`]: sweep's grid, sim's scenario on the overlay;
 //! - [`analyze`]: `hapbrake analyze`, JSON lines in and out, its exit status;
+//! - [`plot`]: `hapbrake plot` on the logs of `run` and `sim`;
 //! - [`sweep`]: `hapbrake sweep`'s ranges (a scale per range, one step refused);
 //! - [`hints`]: what to do about each device error;
 //! - [`parsers_never_panic`]: the configuration and analyze parsers under proptest;
@@ -36,6 +37,7 @@ mod hints;
 mod messages;
 mod parsers_never_panic;
 mod peer_canopen;
+mod plot;
 mod probe;
 mod run_cli;
 mod subcommands;

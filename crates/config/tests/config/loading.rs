@@ -56,13 +56,13 @@ fn set_overrides_parse_toml_then_string() {
 #[test]
 fn driver_sections() {
     let s = paper(&[
-        "serial.reply_timeout_ms=30",
+        "serial.reply_timeout_ms=5",
         "serial.retries=0",
         "canopen.nodes=[3, 4]",
         "canopen.pdo_timeout_ms=20",
     ])
     .unwrap();
-    assert_eq!(s.serial.reply_timeout, std::time::Duration::from_millis(30));
+    assert_eq!(s.serial.reply_timeout, std::time::Duration::from_millis(5));
     assert_eq!(s.serial.retries, 0);
     assert_eq!(s.canopen.nodes, [3, 4]);
     assert_eq!(s.canopen.pdo_timeout, std::time::Duration::from_millis(20));

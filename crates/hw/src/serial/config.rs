@@ -251,7 +251,8 @@ mod tests {
         assert_eq!(e.field, "controller.rate_hz");
         let m = e.to_string();
         assert!(
-            m.starts_with("controller.rate_hz = 10 is invalid") && m.contains("serial.watchdog_ms = 20"),
+            m.starts_with("controller.rate_hz = 10 is invalid")
+                && m.contains("serial.watchdog_ms = 20"),
             "{m}"
         );
         // 1 kHz with a 5 ms reply timeout: 1 + 2 × 5 = 11 ms > 10
