@@ -333,42 +333,42 @@ fn si_unit(code: u32, velocity: bool) -> Result<(f64, f64), String> {
     Ok((per * 10f64.powi(i32::from(exp as i8)), t))
 }
 
-/// `x` as an integer ratio `[num, den]` (exact for ratios of small integers).
+/// `x` (> 0) as the integer ratio `[num, den]` closest to it with both in u32: the last
+/// convergent of its continued fraction that fits (exact for ratios of small integers).
 fn ratio(x: f64) -> [u32; 2] {
     if !(x.is_finite() && x > 0.0) {
         return [1, 1];
     }
+    let max = f64::from(u32::MAX);
+    if x >= max {
+        return [u32::MAX, 1];
+    }
+    if x <= 1.0 / max {
+        return [1, u32::MAX];
+    }
+    // convergents h/k of x = [a0; a1, a2, …]
+    let (mut h0, mut h1) = (0.0f64, 1.0f64);
+    let (mut k0, mut k1) = (1.0f64, 0.0f64);
     let mut best = [1u32, 1u32];
-    let mut err = f64::INFINITY;
-    for den in [
-        1u32,
-        10,
-        100,
-        1_000,
-        10_000,
-        100_000,
-        1_000_000,
-        16_384,
-        65_536,
-        1 << 20,
-        1 << 24,
-    ] {
-        let num = (x * f64::from(den)).round();
-        if !(1.0..=f64::from(u32::MAX)).contains(&num) {
-            continue;
-        }
-        let e = (num / f64::from(den) - x).abs() / x;
-        if e < err {
-            err = e;
-            let (mut a, mut b) = (num as u32, den);
-            while b != 0 {
-                (a, b) = (b, a % b);
-            }
-            best = [num as u32 / a, den / a];
-        }
-        if e < 1e-12 {
+    let mut r = x;
+    for _ in 0..64 {
+        let a = r.floor();
+        let (h, k) = (a * h1 + h0, a * k1 + k0);
+        if h > max || k > max {
             break;
         }
+        if h >= 1.0 {
+            best = [h as u32, k as u32];
+        }
+        if (h / k - x).abs() <= x * 1e-15 {
+            break;
+        }
+        (h0, h1, k0, k1) = (h1, h, k1, k);
+        let frac = r - a;
+        if frac < 1e-15 {
+            break;
+        }
+        r = 1.0 / frac;
     }
     best
 }
@@ -659,6 +659,7 @@ impl DeviceDescription {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
 
     fn err(text: &str) -> String {
         DeviceDescription::from_toml(text, "f.toml")
@@ -767,5 +768,43 @@ mod tests {
         let inc_s = 16384.0; // one revolution per second
         let reported = inc_s * f64::from(v[0]) / f64::from(v[1]);
         assert!((reported * rpm_rad_s - std::f64::consts::TAU).abs() < 1e-9);
+    }
+
+    proptest! {
+        /// Any text: no panic; an error is one line with a line number inside the text.
+        #[test]
+        fn any_text_is_a_description_or_one_line(text in "(\\[(device|board|drive|drive1|drive2|emcy|x)\\]\n|[a-z_]{1,20} = (-?[0-9]{1,12}|0x[0-9A-F]{1,9}|true|\"[ -~]{0,50}\"|\\[[0-9, ]{0,12}\\])\n|[ -~]{0,20}\n){0,12}") {
+            match DeviceDescription::from_toml(&text, "f.toml") {
+                Ok(d) => prop_assert_ne!(d.nodes()[0], d.nodes()[1]),
+                Err(e) => {
+                    prop_assert!(!e.to_string().contains('\n'), "{}", e);
+                    prop_assert!(e.line.is_none_or(|l| l >= 1 && l <= text.lines().count() + 1), "{}", e);
+                }
+            }
+        }
+
+        /// The drive's integer unit scale and the master's conversion give back the
+        /// true velocity, to within one reported unit, for every SI angle code and
+        /// resolution.
+        #[test]
+        fn si_velocity_units_round_trip_through_the_master(
+            cpr in 1u32..=1 << 24,
+            unit in prop::sample::select(vec![0x10u8, 0x41, 0xB4, 0xB5]),
+            time in prop::sample::select(vec![0x03u8, 0x47, 0x48]),
+            exp in -4i8..=2,
+            inc_s in -1_000_000i32..1_000_000,
+        ) {
+            let code = u32::from_le_bytes([0, time, unit, exp as u8]);
+            let d = DeviceDescription::from_toml(&format!("[drive]\nvelocity_unit = {code}\n"), "f.toml").unwrap();
+            let [a, _] = d.drives_for([cpr, cpr], [0.5, 0.5]);
+            let [num, den] = a.velocity_scale;
+            let reported = (i64::from(inc_s) * i64::from(num) / i64::from(den)) as f64;
+            let per_inc = std::f64::consts::TAU / f64::from(cpr);
+            let rad_s_per_unit = hapbrake_hw::can::canopen::master::si_scale(code, per_inc, true).unwrap();
+            let truth = f64::from(inc_s) * per_inc;
+            let err = (reported * rad_s_per_unit - truth).abs();
+            // one reported unit of quantisation, plus the scale's rational approximation
+            prop_assert!(err <= rad_s_per_unit * 1.001 + truth.abs() * 1e-5, "code {code:#x} cpr {cpr}: {reported} units, err {err}");
+        }
     }
 }
