@@ -78,8 +78,9 @@ pub struct EmulateArgs {
     #[arg(long, value_name = "F")]
     pub trace: Option<PathBuf>,
     /// Run the emulator under SCHED_FIFO at this priority (1–99; needs root or
-    /// `ulimit -r`). On a small, loaded machine this can make pty latency worse: the
-    /// kernel delivers pty data from a normal-priority worker thread.
+    /// `ulimit -r`). Measured on a loaded 2-vCPU machine: no better than the default
+    /// scheduler, since the kernel moves pty data in a normal-priority worker thread
+    /// (docs/emulator.md).
     #[arg(long, value_name = "PRIO")]
     pub fifo_priority: Option<u8>,
 }

@@ -1114,8 +1114,9 @@ fn canopen_heartbeat_loss_is_a_device_error() {
 fn canopen_stale_encoder_is_a_device_error() {
     let _one = one_at_a_time();
     // From SYNC 300 the drives' positions freeze while their velocities go on. The master
-    // judges only a shaft whose velocity says it moves (> 2000 inc/s ≈ 0.77 rad/s): the
-    // hand slides along the wall at 0.1 m/s so that shaft 1 does.
+    // judges only a shaft whose velocity says it moves (> 2 increments between SYNCs, ≈
+    // 2000 inc/s ≈ 0.77 rad/s at 1 kHz): the hand slides along the wall at 0.1 m/s so
+    // that shaft 1 does.
     let (o, log, emu) = slcan_row_with(
         "can-stale",
         Faults {
@@ -1134,29 +1135,40 @@ fn canopen_stale_encoder_is_a_device_error() {
     assert!(msg.contains("check the encoder"), "what to do: {msg}");
     let tick = fault_tick(msg);
     // Frozen from the feedback of SYNC 301 (read at tick 300). The master judges a shaft
-    // only while its velocity PDO says > 2000 inc/s (0.767 rad/s), and faults on the 3rd
-    // such tick in a row. The logged qdot is the velocity PDO (it goes on while the
-    // position is frozen), and the faulting tick has no row: so no shaft may have 3
-    // judged ticks in a row before the fault, and the faulting node 2 before it.
+    // on a tick when its velocity PDO says it should have moved by more than 2 increments
+    // since the previous SYNC (hapbrake_hw::can::canopen::master::STALE_INCREMENTS); a
+    // judged tick with a frozen position counts, an unjudged one keeps the count while the
+    // position stays put, and the 3rd count is the fault. The logged qdot is the velocity
+    // PDO (it goes on while the position is frozen), the SYNCs went out at the end of each
+    // tick's write (t, the wake-up, + read + step + write), and the faulting tick has no
+    // row: so before the fault the faulting node had exactly 2 judged ticks since 300.
+    // Ticks within 10 % of the threshold may go either way.
     let text = std::fs::read_to_string(&log).unwrap();
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
     let col = |n: &str| header.iter().position(|h| *h == n).unwrap();
     let cols = [col("qdot1"), col("qdot2")];
-    // strictly more than 2000 inc/s (the PDO velocities here come in steps of 1000)
-    let limit = 2500.0 * std::f64::consts::TAU / 16384.0;
-    let mut run = [0u32; 2];
-    for (i, l) in lines.enumerate() {
-        let f: Vec<f64> = l.split(',').map(|x| x.parse().unwrap_or(0.0)).collect();
+    let [ct, cr, cs, cw] = ["t", "read_us", "step_us", "write_us"].map(col);
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|x| x.parse().unwrap_or(0.0)).collect())
+        .collect();
+    let sync_at = |f: &Vec<f64>| f[ct] + (f[cr] + f[cs] + f[cw]) * 1e-6;
+    let per_inc = std::f64::consts::TAU / 16384.0;
+    // (surely judged, possibly judged) ticks since 300, per shaft
+    let mut sure = [0u32; 2];
+    let mut possible = [0u32; 2];
+    for (i, f) in rows.iter().enumerate() {
         let t = i as u64 + 1;
+        if t < 300 || i < 2 {
+            continue;
+        }
+        let dt = sync_at(&rows[i - 1]) - sync_at(&rows[i - 2]);
         for j in 0..2 {
-            run[j] = if t >= 300 && f[cols[j]].abs() > limit {
-                run[j] + 1
-            } else {
-                0
-            };
+            let moved = f[cols[j]].abs() / per_inc * dt;
+            sure[j] += u32::from(moved > 2.2);
+            possible[j] += u32::from(moved > 1.8);
             assert!(
-                run[j] < 3,
+                sure[j] < 3,
                 "missed: shaft {} judged stale at tick {t}",
                 j + 1
             );
@@ -1168,10 +1180,10 @@ fn canopen_stale_encoder_is_a_device_error() {
         .and_then(|r| r.split(':').next())
         .and_then(|n| n.parse().ok())
         .expect("node in the message");
-    assert_eq!(
-        run[node - 1],
-        2,
-        "the fault came on the 3rd judged tick of node {node}"
+    assert!(
+        possible[node - 1] >= 2,
+        "node {node} faulted after {} possibly judged ticks",
+        possible[node - 1]
     );
     assert!(tick >= 300, "detected at tick {tick}");
 }
