@@ -21,7 +21,9 @@ pub fn paper_controller() -> Controller<AnyKinematics, AnyEnvironment> {
 
 /// Activate the configured `dev`, then read and write `cmd` each tick until an error or
 /// `max_ticks`: the tick of the error (1-based; 0 = the error came in `activate()`) and
-/// the error. The device is deactivated before this returns.
+/// the error. The device is deactivated before this returns. Ticks are paced at 1 ms
+/// (sleeping to each absolute deadline, late ticks run at once) as the real loop does:
+/// the CANopen master judges a frozen encoder by the time between SYNCs.
 pub fn drive_until_error<D: Device>(
     dev: &mut D,
     cmd: BrakeCommand,
@@ -32,8 +34,13 @@ where
 {
     let mut err = dev.activate().err();
     let mut tick = 0;
+    let start = std::time::Instant::now();
     while err.is_none() && tick < max_ticks {
         tick += 1;
+        let due = start + std::time::Duration::from_millis(u64::from(tick));
+        if let Some(wait) = due.checked_duration_since(std::time::Instant::now()) {
+            std::thread::sleep(wait);
+        }
         match dev.read() {
             Ok(_) => dev.write(&cmd).expect("write"),
             Err(e) => err = Some(e),

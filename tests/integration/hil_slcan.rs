@@ -200,15 +200,59 @@ fn fault_drive_fault_is_an_emcy_device_fault() {
 #[test]
 fn fault_stale_encoder_is_a_sensor_error() {
     let _one = one_at_a_time();
-    let (tick, err, report) = run_until_error(
+    // Frozen from SYNC 201 on (read at tick 200). The master counts a tick when the
+    // velocity says the shaft moved > 2 increments since the previous SYNC; the hand
+    // drives the integrator at ≥ 10 000 inc/s by then, so every tick whose SYNC came
+    // ≥ 0.5 ms after the previous one is judged for sure. Ticks closer together (the loop
+    // catching up after a stall of this shared machine) may not be: the bound is the 3rd
+    // surely judged tick, not 200 + 3.
+    let emu = start(
         Faults {
             stale_encoder_after: Some(200),
             ..Faults::default()
         },
-        400,
+        Box::new(IntegratorPlant::default()),
     );
-    assert_detected(tick, err, ErrorKind::Sensor, 200 + 3, &[]);
-    assert_released(&report);
+    let mut dev = device(&emu.path);
+    dev.configure().unwrap();
+    dev.activate().unwrap();
+    let start = std::time::Instant::now();
+    let mut sync_at = Vec::new();
+    let mut result = None;
+    for tick in 1..=400u32 {
+        let due = start + Duration::from_millis(u64::from(tick));
+        if let Some(w) = due.checked_duration_since(std::time::Instant::now()) {
+            std::thread::sleep(w);
+        }
+        match dev.read() {
+            Ok(_) => {
+                dev.write(&BrakeCommand::new(Vec2::ZERO)).unwrap();
+                sync_at.push(std::time::Instant::now());
+            }
+            Err(e) => {
+                result = Some((tick, e));
+                break;
+            }
+        }
+    }
+    dev.deactivate().unwrap();
+    let (tick, err) = result.expect("a stale-encoder error");
+    // the read at tick k judges the SYNC of tick k − 1's write against that of k − 2
+    let mut sure = 0;
+    let mut bound = u32::MAX;
+    for k in 201..=sync_at.len() as u32 + 1 {
+        let (a, b) = (k as usize - 3, k as usize - 2);
+        if sync_at[b].duration_since(sync_at[a]) >= Duration::from_micros(500) {
+            sure += 1;
+            if sure == 3 {
+                bound = k;
+                break;
+            }
+        }
+    }
+    assert_detected(tick, Some(err), ErrorKind::Sensor, bound.min(400), &[]);
+    assert!(tick >= 200, "detected at tick {tick}, before the freeze");
+    assert_released(&emu.finish());
 }
 
 #[test]
