@@ -10,12 +10,16 @@
 #   PAIRS_PROTOCOLS="slcan" .ci/pairs.sh 5 3
 #   PAIRS_ASSERT=causes .ci/pairs.sh 3 3   (CI: fail only on a failure that names no cause)
 #   PAIRS_ASSERT=19/20  .ci/pairs.sh 20 10 (issue 11 item 7: ≥ 19 of 20 complete per protocol)
+#   PAIRS_TRACE=1 .ci/pairs.sh 5 10        (a failed pair also prints what the emulator's
+#                                           --trace saw: its own longest stall, and the
+#                                           longest wait from an answer to the next command)
 #
 # Prints one line per run (exit code, ticks, missed deadlines, the error line of a run
 # that did not complete), the load (uptime) before and after, and per protocol the tally
 # with the causes of the failures (docs/emulator.md): "the host stalled" or "the device
-# answered late" (the drivers' verdict, hapbrake_hw::wait), or the host's loop fell behind
-# (hapbrake-rt's loop.max_consecutive_misses); anything else is counted as NO CAUSE NAMED. Uses the release binary (built if missing: `cargo build --release -p hapbrake`).
+# answered late" (the drivers' verdict, hapbrake_hw::wait), the board's watchdog (no
+# command reached it in time), or the host's loop fell behind (hapbrake-rt's
+# loop.max_consecutive_misses); anything else is counted as NO CAUSE NAMED. Uses the release binary (built if missing: `cargo build --release -p hapbrake`).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 N=${1:-20}
@@ -40,11 +44,16 @@ for proto in $PROTOCOLS; do
     ok=0
     : >"$work/causes"
     for i in $(seq 1 "$N"); do
-        "$BIN" emulate --protocol "$proto" --pty ${PAIRS_EMU_ARGS:-} >"$work/emu.out" 2>"$work/emu.err" &
+        # (removed first: read before the new emulator's shell truncated it, the old file
+        # would announce the previous, closed pty)
+        rm -f "$work/trace.csv" "$work/emu.out" "$work/emu.err"
+        trace=()
+        if [[ -n ${PAIRS_TRACE:-} ]]; then trace=(--trace "$work/trace.csv"); fi
+        "$BIN" emulate --protocol "$proto" --pty "${trace[@]}" ${PAIRS_EMU_ARGS:-} >"$work/emu.out" 2>"$work/emu.err" &
         emu_pid=$!
         pty=
         for _ in $(seq 1 200); do
-            pty=$(sed -n 's/^pty: //p' "$work/emu.out")
+            pty=$(sed -n 's/^pty: //p' "$work/emu.out" 2>/dev/null)
             [[ -n $pty ]] && break
             sleep 0.05
         done
@@ -66,10 +75,23 @@ for proto in $PROTOCOLS; do
         else
             line=$(grep -v '^hapbrake: warning' "$work/run.err" | grep -m1 . || echo "(no message)")
             echo "$proto $i: exit $rc, ticks ${ticks:-?}, missed deadlines ${missed:-?}: $line"
+            if grep -qv '^hapbrake emulate: [0-9]* commands' "$work/emu.err"; then
+                sed 's/^/   emulator: /' "$work/emu.err"
+            fi
+            if [[ -n ${PAIRS_TRACE:-} && -s $work/trace.csv ]]; then
+                awk -F, 'NR > 2 && $1 ~ /^[0-9]+$/ {
+                        if ($4 > g) g = $4
+                        w = $2 - s; if (w > m) { m = w; at = $1 }
+                    }
+                    $1 ~ /^[0-9]+$/ { s = $3 }
+                    END { printf "   emulator trace: its own longest stall %.1f ms; longest wait from an answer to the next command %.1f ms (before command %d)\n", g / 1000, m / 1000, at }' "$work/trace.csv"
+            fi
             if [[ $line == *"the host stalled"* ]]; then
                 echo "the host stalled (driver: its thread did not run during the wait)" >>"$work/causes"
             elif [[ $line == *"the device answered late"* ]]; then
                 echo "the device answered late (driver: the host ran, no answer within the timeout)" >>"$work/causes"
+            elif [[ $line == *"board watchdog tripped"* ]]; then
+                echo "the board's watchdog: no command reached it within its timeout (the link or the host was late)" >>"$work/causes"
             elif [[ $line == *"consecutive missed deadlines"* ]]; then
                 echo "the host's loop fell behind (rt: loop.max_consecutive_misses)" >>"$work/causes"
             else
