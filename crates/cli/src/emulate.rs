@@ -10,7 +10,8 @@
 //! `--stop-after N`, `--fault-after N`, `--stale-encoder-after N`
 //! ([`hapbrake_emu::Faults`] says what each does per protocol). `--record F` writes every
 //! command received as CSV; `--trace F` the time each command was read and answered
-//! (written at the end). `--config FILE` is the device description
+//! (written at the end). It runs under SCHED_FIFO 70 where permitted (`--fifo-priority`,
+//! `--no-rt`). `--config FILE` is the device description
 //! ([`hapbrake_emu::DeviceDescription`], `docs/emulator.md`): what board or drives the
 //! emulator impersonates. SIGINT/SIGTERM end it cleanly (the trace written, the counts
 //! printed).
@@ -77,13 +78,22 @@ pub struct EmulateArgs {
     /// CSV file, at the end.
     #[arg(long, value_name = "F")]
     pub trace: Option<PathBuf>,
-    /// Run the emulator under SCHED_FIFO at this priority (1–99; needs root or
-    /// `ulimit -r`). Measured on a loaded 2-vCPU machine: no better than the default
-    /// scheduler, since the kernel moves pty data in a normal-priority worker thread
-    /// (docs/emulator.md).
-    #[arg(long, value_name = "PRIO")]
+    /// SCHED_FIFO priority of the emulator (1–99; default 70, below the host loop's 80;
+    /// needs root or `ulimit -r`, else a warning and the default scheduler). A device has
+    /// a CPU of its own; its emulator on the host's machine needs priority over the other
+    /// processes to answer as one (docs/emulator.md: its own stalls > 5 ms fell from ~17
+    /// to ~3 per 5 s on a loaded 2-vCPU machine).
+    #[arg(long, value_name = "PRIO", value_parser = clap::value_parser!(u8).range(1..=99))]
     pub fifo_priority: Option<u8>,
+    /// Keep the default scheduler (no SCHED_FIFO).
+    #[arg(long, conflicts_with = "fifo_priority")]
+    pub no_rt: bool,
 }
+
+/// The emulator's SCHED_FIFO priority unless `--fifo-priority` or `--no-rt` says
+/// otherwise: 70, below `hapbrake run`'s 80 (`loop.sched_fifo_priority`), so that the
+/// host's loop wins when both want the same CPU.
+pub const DEFAULT_FIFO_PRIORITY: u8 = 70;
 
 /// Options from the command line and the device description `device` (their ranges are
 /// checked by [`EmulatorOptions::validate`]).
@@ -136,10 +146,11 @@ pub fn run(args: EmulateArgs) -> Result<(), CliError> {
             opts.device.torque_limit_n_m,
         )
         .map_err(EmulateError::from)?;
-    if let Some(p) = args.fifo_priority {
+    if !args.no_rt {
+        let p = args.fifo_priority.unwrap_or(DEFAULT_FIFO_PRIORITY);
         if let Err(e) = hapbrake_rt::sched::set_fifo_priority(p) {
             eprintln!(
-                "hapbrake emulate: warning: SCHED_FIFO {p} not permitted: {e}; running with the default scheduler"
+                "hapbrake emulate: warning: SCHED_FIFO {p} not permitted ({e}): running with the default scheduler, so answers may be late on a busy machine (root or `ulimit -r {p}`; --no-rt silences this)"
             );
         }
     }
