@@ -9,15 +9,19 @@
 //! or SYNCs, from 1): `--drop-every N`, `--corrupt-every N`, `--delay-us N`,
 //! `--stop-after N`, `--fault-after N`, `--stale-encoder-after N`
 //! ([`hapbrake_emu::Faults`] says what each does per protocol). `--record F` writes every
-//! command received as CSV.
-
-use std::io::{self, Write};
-use std::path::PathBuf;
-use std::sync::atomic::AtomicBool;
+//! command received as CSV; `--trace F` the time each command was read and answered
+//! (written at the end). It runs under SCHED_FIFO 70 where permitted (`--fifo-priority`,
+//! `--no-rt`). `--config FILE` is the device description
+//! ([`hapbrake_emu::DeviceDescription`], `docs/emulator.md`): what board or drives the
+//! emulator impersonates. SIGINT/SIGTERM end it cleanly (the trace written, the counts
+//! printed).
 
 use hapbrake_emu::{
-    serve_on, EmulateError, EmulatorOptions, Endpoint, Faults, PlantKind, Protocol,
+    serve_on, DeviceDescription, EmulateError, EmulatorOptions, Endpoint, Faults, PlantKind,
+    Protocol,
 };
+use std::io::{self, Write};
+use std::path::PathBuf;
 
 use crate::{CliError, ExitCode};
 
@@ -27,6 +31,10 @@ pub struct EmulateArgs {
     /// Link protocol.
     #[arg(long, value_enum, default_value = "serial")]
     pub protocol: Protocol,
+    /// Device description (TOML, docs/emulator.md): the board's HelloAck, the drives'
+    /// identity, units and optional objects, EMCY behaviour. Default: the generic device.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
     /// Serve on a new pseudo-terminal and print its path (the default).
     #[arg(long, conflicts_with = "port")]
     pub pty: bool,
@@ -60,31 +68,47 @@ pub struct EmulateArgs {
     /// Control period of the lockstep plant and of the simulator, s.
     #[arg(long, value_name = "S", default_value_t = 0.001)]
     pub period: f64,
-    /// CANopen node ids of the two drives.
-    #[arg(long, value_name = "A,B", value_delimiter = ',', default_values_t = [1u8, 2u8])]
-    pub nodes: Vec<u8>,
+    /// CANopen node ids of the two drives (default: the description's, 1,2).
+    #[arg(long, value_name = "A,B", value_delimiter = ',')]
+    pub nodes: Option<Vec<u8>>,
     /// Write every command received to this CSV file.
     #[arg(long, value_name = "F")]
     pub record: Option<PathBuf>,
-    /// Run the emulator under SCHED_FIFO at this priority (1–99; needs root or
-    /// `ulimit -r`). On a small, loaded machine this can make pty latency worse: the
-    /// kernel delivers pty data from a normal-priority worker thread.
-    #[arg(long, value_name = "PRIO")]
+    /// Write when each command or SYNC was read and answered (CLOCK_MONOTONIC µs) to this
+    /// CSV file, at the end.
+    #[arg(long, value_name = "F")]
+    pub trace: Option<PathBuf>,
+    /// SCHED_FIFO priority of the emulator (1–99; default 70, below the host loop's 80;
+    /// needs root or `ulimit -r`, else a warning and the default scheduler). A device has
+    /// a CPU of its own; its emulator on the host's machine needs priority over the other
+    /// processes to answer as one (docs/emulator.md: its own stalls > 5 ms fell from ~17
+    /// to ~3 per 5 s on a loaded 2-vCPU machine).
+    #[arg(long, value_name = "PRIO", value_parser = clap::value_parser!(u8).range(1..=99))]
     pub fifo_priority: Option<u8>,
+    /// Keep the default scheduler (no SCHED_FIFO).
+    #[arg(long, conflicts_with = "fifo_priority")]
+    pub no_rt: bool,
 }
 
-/// Options from the command line (their ranges are checked by
-/// [`EmulatorOptions::validate`]).
-pub fn options(args: &EmulateArgs) -> Result<EmulatorOptions, EmulateError> {
-    let nodes: [u8; 2] = args
-        .nodes
-        .as_slice()
-        .try_into()
-        .map_err(|_| EmulateError::Invalid {
+/// The emulator's SCHED_FIFO priority unless `--fifo-priority` or `--no-rt` says
+/// otherwise: 70, below `hapbrake run`'s 80 (`loop.sched_fifo_priority`), so that the
+/// host's loop wins when both want the same CPU.
+pub const DEFAULT_FIFO_PRIORITY: u8 = 70;
+
+/// Options from the command line and the device description `device` (their ranges are
+/// checked by [`EmulatorOptions::validate`]).
+pub fn options(
+    args: &EmulateArgs,
+    mut device: DeviceDescription,
+) -> Result<EmulatorOptions, EmulateError> {
+    if let Some(n) = &args.nodes {
+        let nodes: [u8; 2] = n.as_slice().try_into().map_err(|_| EmulateError::Invalid {
             field: "nodes",
-            value: format!("{:?}", args.nodes),
+            value: format!("{n:?}"),
             allowed: "two ids, A,B",
         })?;
+        device.set_nodes(nodes);
+    }
     let opts = EmulatorOptions {
         protocol: args.protocol,
         faults: Faults {
@@ -97,8 +121,9 @@ pub fn options(args: &EmulateArgs) -> Result<EmulatorOptions, EmulateError> {
         },
         lockstep: args.lockstep,
         period_s: args.period,
-        nodes,
+        device,
         record: args.record.clone(),
+        trace: args.trace.clone(),
     };
     opts.validate()?;
     Ok(opts)
@@ -106,15 +131,26 @@ pub fn options(args: &EmulateArgs) -> Result<EmulatorOptions, EmulateError> {
 
 /// `hapbrake emulate`: serve until killed (or the port fails).
 pub fn run(args: EmulateArgs) -> Result<(), CliError> {
-    let opts = options(&args).map_err(|e| CliError::new(ExitCode::Usage, format!("--{e}")))?;
+    let device = match &args.config {
+        Some(path) => DeviceDescription::load(path)
+            .map_err(|e| CliError::new(ExitCode::Usage, format!("--config {e}")))?,
+        None => DeviceDescription::default(),
+    };
+    let opts =
+        options(&args, device).map_err(|e| CliError::new(ExitCode::Usage, format!("--{e}")))?;
     let mut plant = args
         .plant
-        .build(opts.period_s)
+        .build_with(
+            opts.period_s,
+            opts.device.counts_per_rev,
+            opts.device.torque_limit_n_m,
+        )
         .map_err(EmulateError::from)?;
-    if let Some(p) = args.fifo_priority {
+    if !args.no_rt {
+        let p = args.fifo_priority.unwrap_or(DEFAULT_FIFO_PRIORITY);
         if let Err(e) = hapbrake_rt::sched::set_fifo_priority(p) {
             eprintln!(
-                "hapbrake emulate: warning: SCHED_FIFO {p} not permitted: {e}; running with the default scheduler"
+                "hapbrake emulate: warning: SCHED_FIFO {p} not permitted ({e}): running with the default scheduler, so answers may be late on a busy machine (root or `ulimit -r {p}`; --no-rt silences this)"
             );
         }
     }
@@ -122,16 +158,29 @@ pub fn run(args: EmulateArgs) -> Result<(), CliError> {
         Some(path) => (Endpoint::Port(path.clone()), "port"),
         None => (Endpoint::Pty, "pty"),
     };
-    let stop = AtomicBool::new(false);
+    // SIGINT/SIGTERM: stop serving (the trace and the counts are written); a second
+    // signal ends the process at once
+    let stop = hapbrake_rt::signal::stop_flag().map_err(|e| {
+        CliError::new(
+            ExitCode::Device,
+            format!("hapbrake emulate: cannot install the signal handlers: {e}"),
+        )
+    })?;
     let report = serve_on(&endpoint, &opts, plant.as_mut(), &stop, |path| {
         // the first line of stdout: what the host opens
         println!("{label}: {path}");
         io::stdout().flush().ok();
     })?;
     eprintln!(
-        "hapbrake emulate: {} commands, {} handshakes, {} bad frames",
-        report.commands, report.hellos, report.bad_frames
+        "hapbrake emulate: {} commands, {} handshakes, {} bad frames, {} adapter errors",
+        report.commands, report.hellos, report.bad_frames, report.adapter_errors
     );
+    if !report.rejected_lines.is_empty() {
+        eprintln!(
+            "hapbrake emulate: lines the adapter rejected (BELL, channel state): {}",
+            report.rejected_lines.join(", ")
+        );
+    }
     Ok(())
 }
 
@@ -165,24 +214,28 @@ mod tests {
             "3,4",
         ])
         .unwrap();
-        let o = options(&a).unwrap();
+        let o = options(&a, DeviceDescription::default()).unwrap();
         assert_eq!(o.protocol, Protocol::Slcan);
         assert_eq!(o.faults.drop_every, 7);
         assert_eq!(o.faults.fault_after, Some(100));
         assert!(o.lockstep);
-        assert_eq!(o.nodes, [3, 4]);
+        assert_eq!(o.device.nodes(), [3, 4]);
         assert!(parse(&["--pty", "--port", "/dev/null"]).is_err());
     }
 
     #[test]
     fn bad_nodes_and_period_are_named() {
+        let d = DeviceDescription::default;
         let a = parse(&["--nodes", "1,1"]).unwrap();
-        let e = options(&a).unwrap_err().to_string();
+        let e = options(&a, d()).unwrap_err().to_string();
         assert!(e.starts_with("nodes 1,1") && e.contains("1..=127"), "{e}");
         let a = parse(&["--nodes", "1,2,3"]).unwrap();
-        assert!(options(&a).unwrap_err().to_string().contains("two ids"));
+        assert!(options(&a, d())
+            .unwrap_err()
+            .to_string()
+            .contains("two ids"));
         let a = parse(&["--period", "0"]).unwrap();
-        assert!(options(&a)
+        assert!(options(&a, d())
             .unwrap_err()
             .to_string()
             .starts_with("period 0 s"));

@@ -214,11 +214,15 @@ pub fn execute(args: &RunArgs) -> Result<RunResult, CliError> {
         }
         Backend::Slcan(path) => {
             let c = setup.canopen.clone();
-            let mut bus =
-                hapbrake_hw::can::slcan::SlcanBus::open(path, c.bitrate).map_err(|e| {
-                    let hint = crate::hints::device_open("slcan", path, &e);
-                    CliError::new(ExitCode::Device, format!("slcan:{path}: {e}{hint}"))
-                })?;
+            let mut bus = hapbrake_hw::can::slcan::SlcanBus::open_with_timeout(
+                path,
+                c.bitrate,
+                c.adapter_timeout,
+            )
+            .map_err(|e| {
+                let hint = crate::hints::device_open("slcan", path, &e);
+                CliError::new(ExitCode::Device, format!("slcan:{path}: {e}{hint}"))
+            })?;
             bus.set_interrupt(Some(waits.clone()));
             let mut dev = hapbrake_hw::can::canopen::CanopenDevice::new(bus, c);
             let r = drive(

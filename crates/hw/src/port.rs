@@ -3,7 +3,9 @@
 //!
 //! [`RxBuffer::next_byte`] hands out what the last read brought and, when that is used
 //! up, reads again with the port's timeout set to what is left until the deadline (at
-//! least 50 µs, so that a deadline a few µs away still gets one real read). A timed-out
+//! least 50 µs, so that a deadline a few µs away still gets one real read);
+//! [`RxBuffer::next_byte_in`] does the same within a [`Wait`], which tells the host's
+//! stalls from a late device. A timed-out
 //! or interrupted read is not an error: the deadline decides. End of file (the other end
 //! hung up) and every other I/O error end the wait with a [`PortError`] that says what
 //! was being done.
@@ -11,7 +13,8 @@
 //! A deadline that has already passed when the buffer runs dry still gets **one** short
 //! read (the 50 µs minimum): a process that was paused (a stalled VM) must find the bytes
 //! that arrived meanwhile instead of calling them late; only one, so that a stream of
-//! garbage cannot keep a wait going past its deadline.
+//! garbage cannot keep a wait going past its deadline ([`Wait`] has the same rule, with a
+//! bounded number of reads after its deadline).
 //!
 //! With an interrupt flag ([`RxBuffer::set_interrupt`]) every read waits at most
 //! [`INTERRUPT_SLICE`] and the flag is checked between reads: once it is raised (SIGINT,
@@ -24,6 +27,8 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use serialport::SerialPort;
+
+use crate::wait::Wait;
 
 /// The shortest read timeout set, so that an almost-due deadline still reads once.
 const MIN_WAIT: Duration = Duration::from_micros(50);
@@ -82,6 +87,30 @@ impl<const N: usize> RxBuffer<N> {
         port: &mut dyn SerialPort,
         deadline: Instant,
     ) -> Result<Option<u8>, PortError> {
+        let mut d = Deadline {
+            at: deadline,
+            drained: self.drained,
+        };
+        let r = self.next_byte_with(port, &mut d);
+        self.drained = d.drained;
+        r
+    }
+
+    /// The next received byte within `wait` ([`crate::wait::Wait`]: the host's own stalls
+    /// give the device a fresh window); `Ok(None)` when the wait is over.
+    pub fn next_byte_in(
+        &mut self,
+        port: &mut dyn SerialPort,
+        wait: &mut Wait,
+    ) -> Result<Option<u8>, PortError> {
+        self.next_byte_with(port, wait)
+    }
+
+    fn next_byte_with(
+        &mut self,
+        port: &mut dyn SerialPort,
+        budget: &mut dyn Budget,
+    ) -> Result<Option<u8>, PortError> {
         loop {
             if self.pos < self.len {
                 let b = self.buf.get(self.pos).copied();
@@ -100,14 +129,10 @@ impl<const N: usize> RxBuffer<N> {
                     source: io::Error::new(io::ErrorKind::Interrupted, "interrupted by a signal"),
                 });
             }
-            let now = Instant::now();
-            if now >= deadline {
-                if self.drained == Some(deadline) {
-                    return Ok(None);
-                }
-                self.drained = Some(deadline);
-            }
-            let mut wait = deadline.saturating_duration_since(now).max(MIN_WAIT);
+            let Some(left) = budget.left() else {
+                return Ok(None);
+            };
+            let mut wait = left.max(MIN_WAIT);
             if self.interrupt.is_some() {
                 wait = wait.min(INTERRUPT_SLICE);
             }
@@ -115,7 +140,9 @@ impl<const N: usize> RxBuffer<N> {
                 during: "setting the read timeout",
                 source: e.into(),
             })?;
-            match port.read(&mut self.buf) {
+            let r = port.read(&mut self.buf);
+            budget.returned(matches!(r, Ok(n) if n > 0));
+            match r {
                 Ok(0) => {
                     return Err(PortError {
                         during: "reading",
@@ -139,6 +166,41 @@ impl<const N: usize> RxBuffer<N> {
                 }
             }
         }
+    }
+}
+
+/// How long a read may block, and the notice that it returned.
+trait Budget {
+    fn left(&mut self) -> Option<Duration>;
+    fn returned(&mut self, _got: bool) {}
+}
+
+/// A plain deadline; once it has passed, one last short read (`drained` remembers it).
+struct Deadline {
+    at: Instant,
+    drained: Option<Instant>,
+}
+
+impl Budget for Deadline {
+    fn left(&mut self) -> Option<Duration> {
+        let now = Instant::now();
+        if now < self.at {
+            return Some(self.at - now);
+        }
+        if self.drained == Some(self.at) {
+            return None;
+        }
+        self.drained = Some(self.at);
+        Some(Duration::ZERO)
+    }
+}
+
+impl Budget for Wait {
+    fn left(&mut self) -> Option<Duration> {
+        Wait::left(self)
+    }
+    fn returned(&mut self, got: bool) {
+        Wait::returned(self, got)
     }
 }
 

@@ -21,6 +21,8 @@
 //! - [`plot`]: `hapbrake plot` on the logs of `run` and `sim`;
 //! - [`sweep`]: `hapbrake sweep`'s ranges (a scale per range, one step refused);
 //! - [`hints`]: what to do about each device error;
+//! - [`emulate_config`]: `hapbrake emulate --config FILE` (device descriptions: the two
+//!   shipped ones, units, a missing 0x608F, a board of another protocol) with the host;
 //! - [`parsers_never_panic`]: the configuration and analyze parsers under proptest;
 //! - [`probe`]: `hapbrake probe` against `hapbrake emulate` (the CANopen scan, the board's
 //!   HelloAck);
@@ -31,6 +33,7 @@
 
 mod analyze;
 mod attack;
+mod emulate_config;
 mod errors;
 mod fault_matrix;
 mod hints;

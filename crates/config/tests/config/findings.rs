@@ -170,7 +170,7 @@ fn the_effective_configuration_shows_what_the_simulated_device_runs() {
     has("then configs/sim-device.toml (built in)");
     for k in [
         "baud_rate = 1000000",
-        "reply_timeout_ms = 3",
+        "reply_timeout_ms = 4",
         "retries = 1",
         "watchdog_ms = 20",
     ] {

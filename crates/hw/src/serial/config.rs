@@ -18,9 +18,10 @@
 //! watchdog must outlast two periods (else the board releases between two commands:
 //! `controller.rate_hz = 10` against a 20 ms watchdog trips it on every tick).
 //!
-//! Defaults (docs/protocol.md): 1 Mbaud; a feedback within 3 ms (the round trip at
-//! 1 Mbaud is ≈ 0.44 ms plus a USB frame), one resend; 20 ms board watchdog; the host
-//! blind for at most 10 ms (1 ms period + 2 × 3 ms, with margin, half the watchdog).
+//! Defaults (docs/protocol.md): 1 Mbaud; a feedback within 4 ms of the command's sending
+//! (the round trip at 1 Mbaud is ≈ 0.44 ms plus two USB frames and the adapter's latency
+//! timer: ≈ 3.5 ms at worst), one resend; 20 ms board watchdog; the host blind for at
+//! most 10 ms (1 ms period + 2 × 4 ms, with margin, half the watchdog).
 
 use std::time::Duration;
 
@@ -36,8 +37,12 @@ use serde::{Deserialize, Serialize};
 pub struct SerialConfig {
     /// Baud rate, bit/s (the protocol is sized for 1 Mbaud). Default 1 000 000.
     pub baud_rate: u32,
-    /// How long `read()` waits for the feedback of one command before re-sending it.
-    /// Default 3 ms.
+    /// How long `read()` waits for the feedback of one command, counted from its sending,
+    /// before re-sending it. Default 4 ms: the worst case of a USB-serial link at 1 Mbaud
+    /// with its latency timer at 1 ms is ≈ 3.5 ms (the command's USB frame ≤ 1 ms, 14
+    /// bytes of UART 0.14 ms, the board ≤ 0.1 ms, the feedback's 26 bytes 0.26 ms, the
+    /// latency timer 1 ms and the answer's USB frame ≤ 1 ms), rounded up; the host's own
+    /// stalls do not count ([`crate::wait`]).
     #[cfg_attr(feature = "serde", serde(rename = "reply_timeout_ms", with = "ms"))]
     pub reply_timeout: Duration,
     /// How many times `read()` re-sends a command whose feedback did not come. Default 1.
@@ -63,7 +68,7 @@ impl Default for SerialConfig {
     fn default() -> Self {
         SerialConfig {
             baud_rate: 1_000_000,
-            reply_timeout: Duration::from_millis(3),
+            reply_timeout: Duration::from_millis(4),
             retries: 1,
             handshake_timeout: Duration::from_millis(200),
             handshake_attempts: 3,

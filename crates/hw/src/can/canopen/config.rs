@@ -7,10 +7,12 @@
 //! names the dotted key of any bad value (the shared [`Invalid`] error of hapbrake-core).
 //!
 //! Default timeouts are grounded on real links, not on the emulator (docs/canopen.md,
-//! "Timeouts"): a USB full-speed SLCAN adapter moves a frame to the host in one 1 ms
-//! USB frame, a CiA 402 drive answers a SYNC within a few hundred µs and an SDO within
-//! ~1–5 ms (EPOS4: < 1 ms at 1 Mbit/s), and two drives' PDOs need 0.6 ms of bus time at
-//! 1 Mbit/s: so `pdo_timeout_ms = 3` (USB frame + bus + drive, ×1.5), `sdo_timeout_ms =
+//! "Why these timeouts"): a USB full-speed SLCAN adapter moves a frame in one 1 ms USB
+//! frame each way, a CiA 402 drive answers a SYNC within a few hundred µs and an SDO
+//! within ~1–5 ms (EPOS4: < 1 ms at 1 Mbit/s), and a cycle of two drives needs 0.67 ms
+//! of bus time at 1 Mbit/s: so `pdo_timeout_ms = 4`, counted from the SYNC's sending (1 ms
+//! USB out + 0.25 ms RPDOs and SYNC + 0.3 ms drive + 0.42 ms TPDOs + 1 ms USB in = 3.0 ms,
+//! rounded up; the host's own stalls do not count, [`crate::wait`]), `sdo_timeout_ms =
 //! 50` (10× a slow drive's SDO answer, short enough that a wrong node id is named within
 //! a fraction of a second), `host_heartbeat_ms = 20` with the drives' consumer timeout
 //! `host_heartbeat_timeout_ms = 60` (3 periods: a host that dies is noticed within 60 ms
@@ -151,7 +153,8 @@ pub struct CanopenConfig {
         )
     )]
     pub sdo_timeout: Duration,
-    /// How long `read()` waits for the PDOs of one SYNC.
+    /// How long `read()` waits for the PDOs of one SYNC, counted from the SYNC's sending
+    /// (the host's own stalls do not count: [`crate::wait`]).
     #[cfg_attr(
         feature = "serde",
         serde(
@@ -161,6 +164,18 @@ pub struct CanopenConfig {
         )
     )]
     pub pdo_timeout: Duration,
+    /// How long the SLCAN adapter may take to answer one of its commands (`C`, `Sn`, `O`
+    /// at open): [`crate::can::slcan::COMMAND_TIMEOUT`] by default. Only `slcan:`
+    /// backends use it; it never bounds anything in the loop.
+    #[cfg_attr(
+        feature = "serde",
+        serde(
+            rename = "adapter_timeout_ms",
+            serialize_with = "ms::serialize",
+            deserialize_with = "ms::adapter_timeout_ms"
+        )
+    )]
+    pub adapter_timeout: Duration,
     /// How many times `read()` repeats the cycle (RPDOs + SYNC) when the PDOs of a SYNC
     /// did not all come in time, before it reports a timeout.
     pub sync_retries: u32,
@@ -252,7 +267,8 @@ impl Default for CanopenConfig {
             nodes: [1, 2],
             bitrate: 1_000_000,
             sdo_timeout: Duration::from_millis(50),
-            pdo_timeout: Duration::from_millis(3),
+            pdo_timeout: Duration::from_millis(4),
+            adapter_timeout: crate::can::slcan::COMMAND_TIMEOUT,
             sync_retries: 1,
             heartbeat_producer_ms: 50,
             heartbeat_timeout: Duration::from_millis(200),
@@ -283,9 +299,14 @@ impl Default for CanopenConfig {
 pub type ConfigError = Invalid;
 
 /// The timeout keys, their largest allowed value (ms; all must be > 0) and the rule.
-const TIMEOUT_LIMITS_MS: [(&str, f64, &str); 5] = [
+const TIMEOUT_LIMITS_MS: [(&str, f64, &str); 6] = [
     ("sdo_timeout_ms", 10_000.0, "0 < sdo_timeout_ms ≤ 10000 ms"),
     ("pdo_timeout_ms", 1_000.0, "0 < pdo_timeout_ms ≤ 1000 ms"),
+    (
+        "adapter_timeout_ms",
+        10_000.0,
+        "0 < adapter_timeout_ms ≤ 10000 ms",
+    ),
     (
         "heartbeat_timeout_ms",
         100_000.0,
@@ -304,9 +325,10 @@ const TIMEOUT_LIMITS_MS: [(&str, f64, &str); 5] = [
 ];
 
 /// The dotted keys of the timeouts, in [`TIMEOUT_LIMITS_MS`]'s order.
-const TIMEOUT_KEYS: [&str; 5] = [
+const TIMEOUT_KEYS: [&str; 6] = [
     "canopen.sdo_timeout_ms",
     "canopen.pdo_timeout_ms",
+    "canopen.adapter_timeout_ms",
     "canopen.heartbeat_timeout_ms",
     "canopen.mode_timeout_ms",
     "canopen.activate_timeout_ms",
@@ -375,6 +397,7 @@ impl CanopenConfig {
         for (((_, hi, allowed), key), d) in TIMEOUT_LIMITS_MS.into_iter().zip(TIMEOUT_KEYS).zip([
             self.sdo_timeout,
             self.pdo_timeout,
+            self.adapter_timeout,
             self.heartbeat_timeout,
             self.mode_timeout,
             self.activate_timeout,
@@ -547,6 +570,7 @@ mod ms {
     field!(
         sdo_timeout_ms,
         pdo_timeout_ms,
+        adapter_timeout_ms,
         heartbeat_timeout_ms,
         mode_timeout_ms,
         activate_timeout_ms
