@@ -213,7 +213,7 @@ impl Runner {
                 run_session(dev, ctrl, &mut clock, params, stop, tx, stats, check)
             }
         };
-        let wall_s = wall.elapsed().as_secs_f64();
+        let wall_s = wall.elapsed().as_nanos() as f64 / 1e9;
         let log_samples = self.tx.pushed();
         drop(self.tx);
         let log = await_logger(self.logger, &self.progress, stop);

@@ -139,7 +139,7 @@ impl<E> RunReport<E> {
         let period_ns = self.params.period_ns as f64;
         let last = o.and_then(|o| o.last);
         RunSummary {
-            elapsed_s: o.map_or(0.0, |o| o.end_ns.saturating_sub(o.start_ns) as f64 * 1e-9),
+            elapsed_s: o.map_or(0.0, |o| o.end_ns.saturating_sub(o.start_ns) as f64 / 1e9),
             wall_time_s: self.wall_s,
             schedule: match self.params.schedule {
                 Schedule::Absolute => "absolute",
@@ -160,7 +160,7 @@ impl<E> RunReport<E> {
             missed_deadlines: o.map_or(0, |o| o.missed_deadlines),
             overruns: o.map_or(0, |o| o.overruns),
             stalls: o.map_or(0, |o| o.stalls),
-            max_stall_ms: o.map_or(0.0, |o| (o.max_stall_ns as f64 * 1e-3).round() / 1e3),
+            max_stall_ms: o.map_or(0.0, |o| (o.max_stall_ns / 1000) as f64 / 1e3),
             jitter_us: st.lateness.summary(),
             period_error_us: st.period_error.summary(),
             compute_us: ComputeSummary {
@@ -171,7 +171,7 @@ impl<E> RunReport<E> {
             },
             drift_us: o.map_or(0.0, |o| {
                 let ideal = o.ticks.saturating_sub(1) as f64 * period_ns;
-                (o.last_wake_ns.saturating_sub(o.start_ns) as f64 - ideal) * 1e-3
+                (o.last_wake_ns.saturating_sub(o.start_ns) as f64 - ideal) / 1e3
             }),
             passivity: o.and_then(|o| o.guard).map(|g| PassivitySummary {
                 mode: match self.params.guard.map(|c| c.action) {

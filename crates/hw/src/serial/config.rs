@@ -240,7 +240,7 @@ mod tests {
         assert_eq!(e.field, "serial.max_blind_ms");
         assert!(
             e.to_string()
-                .contains("(reply_timeout_ms × (1 + retries) = 18)"),
+                .contains("(reply_timeout_ms × (1 + retries) = 24)"),
             "{e}"
         );
         let c = SerialConfig {

@@ -456,12 +456,17 @@ impl SerialDevice {
             };
             made += 1;
             // the reply timeout counts from the command's sending (the host's own stalls
-            // since then give the board a fresh window: crate::wait), and no window ends
-            // after the blind bound
-            let timeout = self
-                .cfg
-                .reply_timeout
-                .min(blind_deadline.saturating_duration_since(self.sent_at));
+            // since then give the board a fresh window: crate::wait); a resend's window
+            // ends at the blind bound. The first window is whole: the command was the
+            // loop's own (after a stall of the host it must still be answered, e.g. with
+            // the board's watchdog state)
+            let timeout = if attempt == 0 {
+                self.cfg.reply_timeout
+            } else {
+                self.cfg
+                    .reply_timeout
+                    .min(blind_deadline.saturating_duration_since(self.sent_at))
+            };
             let mut wait = Wait::new(self.sent_at, timeout);
             while let Some(m) = self.recv_until(&mut wait)? {
                 match m {
