@@ -123,18 +123,11 @@ fn blind_host_retries_without_bound_are_refused() {
     assert!(read_record(&emu.record).is_empty(), "nothing on the wire");
 }
 
-/// The board goes silent while the host brakes: the host stops re-sending within the
-/// blind bound and the last command on the wire is the release.
-#[test]
-fn blind_host_releases_within_the_blind_bound() {
-    let _one = one_at_a_time();
-    // retries 3 × 100 ms + 1 tick ≤ max_blind 450 ms ≤ watchdog 1000 ms
-    let sets = [
-        TOLERANT,
-        "serial.reply_timeout_ms=100",
-        "serial.retries=3",
-        "serial.max_blind_ms=450",
-    ];
+/// The board goes silent after 300 commands while the host brakes, with `sets` on the
+/// command line: the host stops re-sending within the blind bound and the last command
+/// on the wire is the release. Returns the time from the first unanswered command to the
+/// release on the wire, ms (the emulator's record).
+fn blind_host(name: &str, sets: &[&str], retries: usize, max_blind_ms: f64) -> f64 {
     let emu = start_emu(
         Protocol::Serial,
         Faults {
@@ -144,13 +137,12 @@ fn blind_host_releases_within_the_blind_bound() {
         sim_plant(|_| {}),
         pass(),
     );
-    let log = emu.dir().join("blind.csv");
+    let log = emu.dir().join(format!("{name}.csv"));
     let mut cmd = run_cmd(&emu.backend(), &log, 10.0);
-    cmd.args(["--set", "serial.watchdog_ms=1000"]);
     for s in sets {
         cmd.args(["--set", s]);
     }
-    let o = Bounded::spawn(cmd, "blind").wait(Duration::from_secs(20));
+    let o = Bounded::spawn(cmd, name).wait(Duration::from_secs(20));
     let (msg, _) = row(
         &o,
         &log,
@@ -169,18 +161,40 @@ fn blind_host_releases_within_the_blind_bound() {
     let last_answered = rec.iter().position(|r| r.1 == 301).expect("seq 301");
     let braking_after = rec[last_answered + 1..].iter().filter(|r| r.2).count();
     assert!(
-        braking_after <= 1 + 3,
+        braking_after <= 1 + retries,
         "{braking_after} braking commands after the silence"
     );
     // the release came after the silence began within the blind bound (+ the scheduling
     // of a loaded machine: printed, bounded loosely)
     let ms = cause_to_release_ms(&emu.record, 302);
-    println!("MEASURED blind host: last answered command → release on the wire {ms:.1} ms (serial.max_blind_ms 450)");
-    assert!(ms < 450.0 + 2000.0, "{ms} ms");
+    println!("MEASURED blind host ({name}): first unanswered command → release on the wire {ms:.1} ms (serial.max_blind_ms {max_blind_ms})");
+    assert!(ms < max_blind_ms + 2000.0, "{ms} ms");
     assert!(
         msg.contains("the brake may still be engaged"),
         "the silent board could not confirm: {msg}"
     );
+    ms
+}
+
+/// Long timeouts: retries 3 × 100 ms + 1 tick ≤ max_blind 450 ms ≤ watchdog 1000 ms.
+#[test]
+fn blind_host_releases_within_the_blind_bound() {
+    let _one = one_at_a_time();
+    let sets = [
+        TOLERANT,
+        "serial.reply_timeout_ms=100",
+        "serial.retries=3",
+        "serial.max_blind_ms=450",
+        "serial.watchdog_ms=1000",
+    ];
+    blind_host("blind", &sets, 3, 450.0);
+}
+
+/// The shipped settings: 4 ms × (1 + 1 retry) + 1 tick ≤ max_blind 10 ms ≤ watchdog 20 ms.
+#[test]
+fn blind_host_with_the_shipped_settings() {
+    let _one = one_at_a_time();
+    blind_host("blind-defaults", &[TOLERANT], 1, 10.0);
 }
 
 // ---------------------------------------------------------------------------------------
