@@ -499,7 +499,7 @@ fn outcome_message<E: Display>(
 
 /// The `--json` object of `hapbrake run` (docs/cli.md lists every key): what the command
 /// line knows around the runtime's own [`hapbrake_rt::RunSummary`] (flattened into it).
-/// Typed and serialised once: its [`Display`](std::fmt::Display) is the JSON line.
+/// Typed and serialised once: its `Display` is the JSON line.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct RunJson {
     /// The backend (`sim`, `serial:PATH`, …).
