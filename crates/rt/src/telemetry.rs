@@ -4,7 +4,7 @@
 //! in `log_dropped` instead.
 //!
 //! The log is the one record contract of `hapbrake-record`: the logger turns each sample
-//! into a [`Record`] ([`record`]) and writes it with [`RecordWriter`], so its columns are
+//! into a [`Record`] ([`record`]) and encodes it with [`RowEncoder`], so its columns are
 //! the simulator's, in the same order (docs/cli.md). The loop fills what it knows: the
 //! contract columns, the controller's internals (`ve_contact`, `tau_vec*`, `tau_alpha*`,
 //! `tau_cmd*`, `fault`, `max_outward_m`) and the timing (`tick`, `lateness_us`, `read_us`,
