@@ -573,11 +573,12 @@ fn wall_through(kin: &AnyKinematics, q0: Vec2, angle: f32, k: f32) -> PlaneWall 
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(300))]
 
-    /// The bounded controller's guarantee (controller::bounded): on count sequences that
-    /// satisfy its assumptions — encoder readings, each shaft's count step changing by at
-    /// most two counts from tick to tick (A1, A2) — the normal energy never falls below
-    /// zero by more than |ΔE_nd| per tick: `E_n(k+1) ≥ min(E_n(k), 0) − |ΔE_nd|`, hence
-    /// `E_n ≥ −|ΔE_nd|·k`; for random devices, encoders, walls, VE rates, limits and ΔE_nd.
+    /// The bounded controller's guarantee (controller::bounded, controller::budget): on
+    /// count sequences that satisfy its assumptions — encoder readings, each shaft's count
+    /// step changing by at most two counts from tick to tick (A1, A2) — no tick loses more
+    /// than its budget, `E_n(k+1) ≥ E_n(k) − B(k)`, and the normal energy never falls
+    /// below zero by more than |ΔE_nd| per tick, `E_n(k) ≥ −k |ΔE_nd|` on every tick; for
+    /// random devices, encoders, walls, VE rates, limits and ΔE_nd.
     #[test]
     fn bounded_keeps_the_normal_energy(
         kin in kin(),
@@ -611,8 +612,8 @@ proptest! {
         let mut c = Controller::new(kin, wall, cfg).unwrap();
         let (mut n1, mut n2) = (0i64, 0i64);
         let (mut u1, mut u2) = (start.0, start.1);
-        let mut prev_en = 0.0f32;
-        let budget = de.abs();
+        let (mut prev_en, mut prev_budget) = (0.0f32, 0.0f32);
+        let rate = de.abs();
         for (k, (a1, a2)) in accel.into_iter().enumerate() {
             // the count steps change by at most two counts per tick (A1 + A2), and stay
             // small (A4)
@@ -624,13 +625,14 @@ proptest! {
             let o = c.step(&Sensors { q, qdot: Vec2::new(u1 as f32, u2 as f32) * r * 1000.0, ..Default::default() });
             prop_assume!(o.fault.is_none());
             let en = o.energy_n;
-            let floor = prev_en.min(0.0) - budget;
             // f32 rounding of the booked increments
-            let tol = 1.0e-5 * (prev_en.abs() + en.abs()) + 1.0e-3 * budget;
-            prop_assert!(en >= floor - tol, "tick {k}: E_n {en} after {prev_en} (floor {floor})");
-            prop_assert!(en >= -budget * (k as f32 + 1.0) - tol);
+            let tol = 1.0e-5 * (prev_en.abs() + en.abs()) + 1.0e-3 * rate;
+            prop_assert!(en >= prev_en - prev_budget - tol, "tick {k}: E_n {en} after {prev_en} (budget {prev_budget})");
+            prop_assert!(en >= -rate * k as f32 - tol, "tick {k}: E_n {en} below −k|ΔE_nd|");
             prop_assert!((0.0..=1.0).contains(&o.alpha));
+            prop_assert!((hapbrake_core::controller::hold::HOLD_MIN..=1.0).contains(&o.hold));
             prev_en = en;
+            prev_budget = o.budget;
         }
     }
 }
@@ -638,9 +640,10 @@ proptest! {
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(300))]
 
-    /// The bounded controller never commands more than eq. 16 (α = min(α₁₆, cap, α_res)
-    /// and the torque limit is monotone), and commands exactly eq. 16's torque on most
-    /// ticks of a deep compression followed by wandering (where its reservoir is ample).
+    /// The bounded controller never commands more than eq. 16 (α = min(α₁₆, cap, α_res),
+    /// the torque limit is monotone and the holding gain is at most 1), and before the
+    /// holding gain commands exactly eq. 16's torque on most ticks of a deep compression
+    /// followed by wandering (where its reservoir is ample).
     #[test]
     fn bounded_never_exceeds_eq16(
         steps in proptest::collection::vec((-3i32..=0, 0i32..=4), 40..300),
@@ -664,6 +667,8 @@ proptest! {
             let (tx, ty) = (x.command.torque.abs(), y.command.torque.abs());
             prop_assert!(ty.x <= tx.x * (1.0 + 1e-5) + 1e-9 && ty.y <= tx.y * (1.0 + 1e-5) + 1e-9, "{ty} > {tx}");
             contact += u32::from(x.contact.in_contact);
+            prop_assert!(y.hold > 0.0 && y.hold <= 1.0);
+            let ty = ty / y.hold;
             if (tx - ty).max_element() <= 1e-5 * tx.max_element().max(1e-6) {
                 same += 1;
             }

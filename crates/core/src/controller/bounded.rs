@@ -1,6 +1,11 @@
-//! The `bounded` controller: eq. 16 where eq. 16 works, and a bound on every tick that
-//! keeps the observed normal energy from falling below −|ΔE_nd| — including the first
-//! tick of a pullback, which eq. 16 cannot see.
+//! The `bounded` controller: eq. 16 where eq. 16 works, a bound on every tick that keeps
+//! the observed normal energy from falling by more than |ΔE_nd| per tick — including the
+//! first tick of a pullback, which eq. 16 cannot see — and a holding limit that releases
+//! the brake before the handle reaches the surface.
+//!
+//! Three files: this one (the gain α and the interval of the next tick's motion),
+//! [`super::budget`] (what the reservoir may spend: a floor and a saved allowance) and
+//! [`super::hold`] (the holding limit on the torque).
 //!
 //! ## What goes wrong with eq. 16 alone
 //!
@@ -32,31 +37,36 @@
 //!    way in refills the reservoir, as in the paper. After an outward tick or none (a
 //!    pullback may be under way or about to start) the cap is `α_sat`: the reservoir is
 //!    not staked on force the brakes cannot display.
-//! 3. **the reservoir**, `α_res = B(k) / W(k)` with the budget
-//!    `B(k) = max(E_n(k), 0) + |ΔE_nd|` and `W(k) ≥ 0` the largest normal energy the
-//!    unscaled force could lose over the coming tick:
+//! 3. **the reservoir**, `α_res = B(k) / W(k)` with the budget `B(k)` of
+//!    [`super::budget`] (`E_n(k) − L(k)`, the energy booked since the lowest point `L`,
+//!    plus the allowance saved at |ΔE_nd| per tick) and `W(k) ≥ 0` the largest normal
+//!    energy the unscaled force could lose over the coming tick:
 //!    `W = max(0, −min(φ_raw ξ_lo, φ_raw ξ_hi))·(1 + μ)`, `φ_raw = F_vec(k)·n(k)`,
 //!    `[ξ_lo, ξ_hi]` the interval assumed for the next normal displacement (below).
 //!
-//! Whenever the reservoir does not bind, the command is bit for bit eq. 16's (the cap only
-//! changes the booking). The command always satisfies the passive constraint, so a
-//! slipping brake never does positive work, as for every controller here.
+//! Whenever the reservoir does not bind, α is eq. 16's (the cap only changes the
+//! booking). The command is then scaled by the holding gain `h ≤ 1` of [`super::hold`]
+//! after the torque limit; the observers book `α F_vec` before the limit, as for every
+//! controller. The command always satisfies the passive constraint, so a slipping brake
+//! never does positive work, as for every controller here.
 //!
 //! **Guarantee.** If `ξ(k+1) ∈ [ξ_lo, ξ_hi]` then
-//! `E_n(k+1) = E_n(k) + α φ_raw ξ(k+1) ≥ E_n(k) − α W ≥ E_n(k) − B(k)`, i.e.
+//! `E_n(k+1) = E_n(k) + α φ_raw ξ(k+1) ≥ E_n(k) − α W ≥ E_n(k) − B(k)`: no tick — the
+//! first tick of a pullback included — loses more than its budget, and by
+//! [`super::budget`]'s accounting
 //!
 //! ```text
-//! E_n(k+1) ≥ min(E_n(k), 0) − |ΔE_nd|
+//! E_n(k) ≥ L(k) ≥ −k |ΔE_nd|    on every tick k,
 //! ```
 //!
-//! From a non-negative reservoir no tick — the first tick of a pullback included — ends
-//! below −|ΔE_nd|; below zero E_n loses at most |ΔE_nd| per tick, so `E_n(k) ≥ −k |ΔE_nd|`
-//! (the issue's "never falls below zero by more than |ΔE_nd| per tick"). The reservoir is
-//! E_n itself: it carries across VE samples and contacts. Why the budget is not just
-//! `E_n + |ΔE_nd|` (which would give `E_n ≥ −|ΔE_nd|` for ever): once E_n reached
-//! −|ΔE_nd| that budget is zero, α = 0, nothing is booked, and the reservoir can never
-//! refill — the brakes stay released and the wall is gone (seen in the simulator with
-//! hands that push less when the wall yields).
+//! the issue's "never falls below zero by more than |ΔE_nd| per tick"; over any window of
+//! w ticks the floor falls by at most `C + w |ΔE_nd|` (C the saved cap, 1000 ticks'
+//! allowance). The reservoir is the booked energy itself: it carries across VE samples and
+//! contacts. Two budgets that looked natural lose the wall (docs/robustness.md has the
+//! numbers): `E_n + |ΔE_nd|` (`E_n ≥ −|ΔE_nd|` for ever) deadlocks — once E_n reached
+//! −|ΔE_nd| the budget is zero, α = 0, nothing is booked and nothing refills; and the
+//! first version's `max(E_n, 0) + |ΔE_nd|` throws away every tick's unused allowance, so a
+//! contact starts reservoir-limited and a deficit blocks the wall until it is repaid.
 //!
 //! ## The interval of the next normal displacement: what is assumed
 //!
@@ -110,19 +120,36 @@
 //! measured ξ(k+1) left the interval, and docs/robustness.md reports how often that
 //! happens and what it costs.
 //!
+//! ## Why not a tighter interval
+//!
+//! The two counts of slack are the two quantisations (the last reading's and the next
+//! one's), not (A2): with any acceleration bound below one count per tick², the integer
+//! count difference `u(k+1)` still ranges over `u(k) − 2 … u(k) + 2`. An interval observer
+//! that tracks each shaft's true position within its count and a velocity interval can
+//! only do better with an acceleration bound much tighter than one count per tick², which
+//! is physical for coarse encoders (the true per-tick velocity change was below 0.5 counts
+//! on a 8192-count member) but not for fine ones: locking one brake jerks the other shaft
+//! by up to 7 counts per tick² on a 65536-count member (docs/robustness.md). Shrinking the
+//! slack to one count or half a count on every member — an upper bound on what such an
+//! observer could gain, with the violations it would cause — made the penetration worse
+//! (the debts after violations block the wall), so the interval is as it was.
+//!
 //! ## What it costs the wall
 //!
 //! Nothing measurable where eq. 16 keeps the energy: the reservoir binds only while
-//! `B < α φ_raw (−ξ_lo)`. Two designs that looked natural lose the wall and are why the
-//! gain is as it is (docs/robustness.md has the numbers):
+//! `B < α φ_raw (−ξ_lo)`. Where it still binds is a handle that has sunk deep (mm) while
+//! sliding: `φ_raw` is then 10⁴–10⁵ N, the two counts of slack make `W` joules, and the
+//! quantised normal steps of the two shafts alternate in sign (+2 counts of one, −1 of the
+//! other) so that the reservoir, staked after each inward tick, is lost on the next one.
+//! Two designs that looked natural lose the wall and are why the gain is as it is
+//! (docs/robustness.md has the numbers):
 //!
 //! - booking only the displayed force on every tick (cap `α_sat` always) keeps the
 //!   reservoir at the scale of `force × depth`, micro- to millijoules, and the reservoir
 //!   then binds on most ticks; staked in full against a worst case of two counts per
 //!   shaft (≈ 50 µm of normal motion on the paper's device, against ≈ 1 µm of typical
 //!   motion), alternating in/out motion drains it multiplicatively, the force collapses
-//!   and the handle sinks — with hands that push less when the wall yields, 5–7 times as
-//!   deep as with eq. 16;
+//!   and the handle sinks;
 //! - the feasibility study of issue 10 (unsigned counts just seen, cap 1 always) spends
 //!   the reservoir on clipped force on every first pullback tick and ratchets likewise.
 //!
@@ -148,8 +175,8 @@ pub struct BoundedInput {
     pub p: Real,
     /// ΔE_nd, J (< 0).
     pub delta_e_nd: Real,
-    /// E_n(k), J.
-    pub energy_n: Real,
+    /// The budget `B(k)` of [`super::budget`], J (≥ 0).
+    pub budget: Real,
     /// `φ_raw = F_vec(k)·n(k)` before α, N.
     pub f_vec_n: Real,
     /// `j_i = n(k)·J_i(q(k))`: normal handle displacement per radian of shaft i, m/rad.
@@ -245,17 +272,9 @@ pub fn next_normal_step(normal_per_rad: Vec2, shaft_step: Vec2, resolution: Vec2
 }
 
 /// The reservoir gain: the largest α in [0, 1] with
-/// `α max(0, −min(φ ξ_lo, φ ξ_hi))(1 + μ) ≤ max(E_n, 0) + |ΔE_nd|` (J, N, m).
-pub fn reservoir_alpha(
-    energy_n: Real,
-    delta_e_nd: Real,
-    f_vec_n: Real,
-    step: (Real, Real),
-) -> Real {
-    if energy_n.is_nan() {
-        return 0.0;
-    }
-    let budget = energy_n.max(0.0) + libm::fabsf(delta_e_nd);
+/// `α max(0, −min(φ ξ_lo, φ ξ_hi))(1 + μ) ≤ B` for the budget `budget` = B (J), the force
+/// `f_vec_n` = φ (N) and the interval `step` = [ξ_lo, ξ_hi] (m).
+pub fn reservoir_alpha(budget: Real, f_vec_n: Real, step: (Real, Real)) -> Real {
     let worst = (f_vec_n * step.0).min(f_vec_n * step.1);
     let loss = (-worst).max(0.0) * (1.0 + MARGIN);
     if !budget.is_finite() || !loss.is_finite() {
@@ -336,7 +355,7 @@ pub fn bounded_alpha(i: &BoundedInput) -> BoundedAlpha {
     let saturation = saturation_alpha(i.tau_vec, i.torque_limit);
     // no previous reading, no bound on the next step: no budget either
     let reservoir = if i.has_history {
-        reservoir_alpha(i.energy_n, i.delta_e_nd, i.f_vec_n, step)
+        reservoir_alpha(i.budget, i.f_vec_n, step)
     } else {
         0.0
     };
@@ -385,7 +404,7 @@ mod tests {
         // of either moves nothing outward
         let step = next_normal_step(Vec2::new(0.01, -0.005), Vec2::new(0.01, -0.01), r);
         assert_eq!(step.0, 0.0, "{step:?}");
-        assert_eq!(reservoir_alpha(0.0, -1.0e-6, 100.0, step), 1.0);
+        assert_eq!(reservoir_alpha(1.0e-6, 100.0, step), 1.0);
         // one shaft inward, the other at rest: the resting one's two counts bound it
         let one = next_normal_step(Vec2::new(0.01, -0.005), Vec2::new(0.01, 0.0), r);
         assert!((one.0 + 2.0 * 0.005 * 1.0e-3).abs() < 1e-9, "{one:?}");
@@ -393,7 +412,7 @@ mod tests {
         let rest = next_normal_step(Vec2::new(0.01, -0.005), Vec2::ZERO, r);
         let lo = -2.0 * (0.01 + 0.005) * 1.0e-3;
         assert!((rest.0 - lo).abs() < 1e-9, "{rest:?}");
-        let a = reservoir_alpha(0.0, -1.0e-6, 100.0, rest);
+        let a = reservoir_alpha(1.0e-6, 100.0, rest);
         assert!(
             (a * 100.0 * -lo * (1.0 + MARGIN) - 1.0e-6).abs() < 1e-9,
             "{a}"
@@ -420,16 +439,18 @@ mod tests {
     }
 
     #[test]
-    fn below_zero_the_budget_is_one_delta_e_nd_per_tick() {
+    fn the_reservoir_stakes_exactly_the_budget() {
         let step = (-1.0e-5, 1.0e-5);
         let loss = 10.0 * 1.0e-5 * (1.0 + MARGIN);
-        for e in [-2.0e-6, -1.0, 0.0] {
-            let a = reservoir_alpha(e, -1.0e-6, 10.0, step);
-            assert!((a * loss - 1.0e-6).abs() < 1e-12, "{e}: {a}");
+        for b in [1.0e-6, 2.0e-6, 5.0e-5] {
+            let a = reservoir_alpha(b, 10.0, step);
+            assert!((a * loss - b).abs() < 1e-12, "{b}: {a}");
         }
-        assert_eq!(reservoir_alpha(Real::NAN, -1.0e-6, 10.0, step), 0.0);
-        // a large reservoir lets the full force through
-        assert_eq!(reservoir_alpha(1.0, -1.0e-6, 10.0, step), 1.0);
+        assert_eq!(reservoir_alpha(Real::NAN, 10.0, step), 0.0);
+        assert_eq!(reservoir_alpha(0.0, 10.0, step), 0.0);
+        assert_eq!(reservoir_alpha(-1.0, 10.0, step), 0.0);
+        // a large budget lets the full force through
+        assert_eq!(reservoir_alpha(1.0, 10.0, step), 1.0);
     }
 
     #[test]
@@ -438,7 +459,7 @@ mod tests {
             in_contact: true,
             p: 0.0,
             delta_e_nd: -1.0e-6,
-            energy_n: 1.0e3,
+            budget: 1.0e3,
             f_vec_n: 1.0e4,
             normal_per_rad: Vec2::new(0.01, -0.004),
             shaft_step: Vec2::new(1.0e-3, 0.0),
@@ -462,7 +483,7 @@ mod tests {
             in_contact: true,
             p: 1.0e-3,
             delta_e_nd: -1.0e-6,
-            energy_n: 3.0e-6,
+            budget: 4.0e-6,
             f_vec_n: 1.0e4,
             normal_per_rad: Vec2::new(0.01, -0.004),
             shaft_step: Vec2::new(1.0e-4, 0.0),
@@ -474,8 +495,9 @@ mod tests {
         };
         let b = bounded_alpha(&inp);
         assert_eq!(b.eq16, 1.0);
-        let e_next = inp.energy_n + b.alpha * inp.f_vec_n * b.next_normal_step.0;
-        assert!(e_next >= inp.delta_e_nd, "{e_next}");
+        // E_n = 3 µJ with 1 µJ saved: the worst next tick loses at most the budget
+        let e_next = 3.0e-6 + b.alpha * inp.f_vec_n * b.next_normal_step.0;
+        assert!(e_next >= 3.0e-6 - inp.budget * (1.0 + 1e-5), "{e_next}");
         assert!(b.alpha > 0.0 && b.alpha < 1.0);
     }
 }

@@ -12,10 +12,12 @@
 //! 4. the gain α (step 2): basic `α = 1`; indirect eq. 16 while in contact,
 //!    `α = ΔE_nd / (f_vec_n v_n T)` if `f_vec_n v_n T < ΔE_nd`, else 1 ([`indirect`]);
 //!    direct eq. 10, `α = −(F_h·F_d)/(F_c·F_d)` clamped to [0, 1] ([`direct`]); bounded
-//!    `min(eq. 16, saturation, reservoir)` ([`bounded`], which proves `E_n ≥ −|ΔE_nd|`);
+//!    `min(eq. 16, saturation, reservoir)` ([`bounded`], which proves
+//!    `E_n ≥ −k |ΔE_nd|` on every tick k with the budget of [`budget`]);
 //! 5. `F'_vec = α F_vec`, `τ' = α τ_vec` (step 3), **then** the torque limit (step 4). α
 //!    scales before saturation: against the paper's 5·10⁴ N desired force α is ≈ 0 while
-//!    the saturated torque is still large.
+//!    the saturated torque is still large. Bounded then scales the limited torque by its
+//!    holding gain ([`hold`]).
 //!
 //! The observers integrate `F'_vec` — after α, before the torque limit — as eq. 11 does.
 //! Faults (non-finite sensors, a singular configuration, a direct controller without a
@@ -30,12 +32,16 @@
 
 pub mod bounded;
 pub mod builder;
+pub mod budget;
 pub mod delta_e_nd;
 pub mod direct;
+pub mod hold;
 pub mod indirect;
 
 pub use bounded::{bounded_alpha, BoundedAlpha, BoundedInput};
 pub use builder::ControllerConfigBuilder;
+pub use budget::Budget;
+pub use hold::Hold;
 pub use direct::direct_alpha;
 pub use indirect::indirect_alpha;
 
@@ -210,10 +216,17 @@ pub struct TickOutput {
     pub tau_vec: Vec2,
     /// τ'_vec = α τ_vec before the limit, N·m.
     pub tau_alpha: Vec2,
-    /// The commanded torques after the limit, N·m (equal to `command.torque`).
+    /// The commanded torques after the limit (and, for bounded, the holding gain), N·m
+    /// (equal to `command.torque`).
     pub tau_cmd: Vec2,
     /// The gain α applied this tick.
     pub alpha: Real,
+    /// Bounded controller: the holding gain `h` that scaled the limited torque
+    /// ([`hold`]); 1 for the other controllers and out of contact.
+    pub hold: Real,
+    /// Bounded controller: the budget `B(k)` the reservoir gain was computed from
+    /// ([`budget`]), J; 0 for the other controllers.
+    pub budget: Real,
     /// Bounded controller: the largest outward normal displacement over the next tick that
     /// its guarantee assumes, `max(0, −ξ_lo)`, m (0 for the other controllers). The
     /// simulator compares it with what happens to count violations of the assumption.
@@ -245,6 +258,10 @@ pub struct Controller<K, E> {
     /// Ticks until the environment is sampled again (0: this tick).
     ve_countdown: u32,
     observer: EnergyObserver,
+    /// Bounded: the floor and the saved allowance.
+    budget: Budget,
+    /// Bounded: the holding limit.
+    hold: Hold,
 }
 
 impl<K: Kinematics, E: Environment> Controller<K, E> {
@@ -261,6 +278,8 @@ impl<K: Kinematics, E: Environment> Controller<K, E> {
             held: Contact::default(),
             ve_countdown: 0,
             observer: EnergyObserver::new(0.0, 0.0),
+            budget: Budget::new(),
+            hold: Hold::new(),
         })
     }
 
@@ -284,7 +303,8 @@ impl<K: Kinematics, E: Environment> Controller<K, E> {
         self.cfg.kind = kind;
     }
 
-    /// Forget all history: tick 0, zero energies, no held environment sample.
+    /// Forget all history: tick 0, zero energies, no held environment sample, a fresh
+    /// budget and holding limit.
     pub fn reset(&mut self) {
         self.tick = 0;
         self.prev_x = None;
@@ -292,6 +312,8 @@ impl<K: Kinematics, E: Environment> Controller<K, E> {
         self.held = Contact::default();
         self.ve_countdown = 0;
         self.observer = EnergyObserver::new(0.0, 0.0);
+        self.budget = Budget::new();
+        self.hold = Hold::new();
     }
 
     /// Re-synchronise after the loop lost time — the host stalled for several periods,
@@ -329,6 +351,7 @@ impl<K: Kinematics, E: Environment> Controller<K, E> {
         let mut out = TickOutput {
             tick: k,
             alpha: 1.0,
+            hold: 1.0,
             command: BrakeCommand::RELEASE,
             ..TickOutput::default()
         };
@@ -356,9 +379,17 @@ impl<K: Kinematics, E: Environment> Controller<K, E> {
         out.velocity = v;
         out.energy = self.observer.energy();
         out.energy_n = self.observer.energy_n();
+        let bounded = self.cfg.kind == ControllerKind::Bounded;
+        if bounded {
+            // book E_n(k) before anything can return: every tick's loss is accounted
+            out.budget = self.budget.update(out.energy_n, self.cfg.delta_e_nd);
+        }
         // 2. the virtual environment at its own rate, held in between
         if self.ve_countdown == 0 {
             self.held = self.env.evaluate(x, v);
+            if bounded {
+                self.hold.sample(&self.held, x);
+            }
             out.ve_updated = true;
             self.ve_countdown = self.cfg.ve_divider;
         }
@@ -413,7 +444,7 @@ impl<K: Kinematics, E: Environment> Controller<K, E> {
                     in_contact: self.held.in_contact,
                     p,
                     delta_e_nd: self.cfg.delta_e_nd,
-                    energy_n: out.energy_n,
+                    budget: out.budget,
                     f_vec_n: f_vec.dot(n),
                     normal_per_rad,
                     shaft_step,
@@ -432,6 +463,10 @@ impl<K: Kinematics, E: Environment> Controller<K, E> {
         out.f_vec = f_vec * alpha;
         out.tau_alpha = a.torque * alpha;
         out.tau_cmd = saturate(out.tau_alpha, self.cfg.torque_limit);
+        if bounded && self.held.in_contact {
+            out.hold = self.hold.update(x);
+            out.tau_cmd *= out.hold;
+        }
         out.command = BrakeCommand::new(out.tau_cmd);
         self.observer.apply(out.f_vec, n);
         out

@@ -1,0 +1,204 @@
+//! The bounded controller's energy budget: a floor under the normal energy that may fall
+//! only by an allowance earned at |ΔE_nd| per tick and saved up to a cap.
+//!
+//! ## Why not `max(E_n, 0) + |ΔE_nd|`
+//!
+//! Issue 10's criterion is a *rate*: the normal energy "never falls below zero by more than
+//! |ΔE_nd| per tick", measured as `min E_n ≥ −k |ΔE_nd|` after k ticks. The first version
+//! of the bounded controller spent at most one tick's allowance per tick and threw the
+//! unused rest away, with the budget `max(E_n, 0) + |ΔE_nd|`. Two things followed
+//! (docs/robustness.md has the numbers):
+//!
+//! - when a contact starts the reservoir is ~10⁻⁶ J, while displaying the saturated brake
+//!   force against a worst case of two counts of outward motion costs
+//!   `F_sat × 2 counts ≈ 4 N × 50 µm = 2·10⁻⁴ J`: the force is reservoir-limited and grows
+//!   only like `exp(depth / two counts)`, so slow entries sink;
+//! - once E_n is below zero every joule the wall books on the way in first repays the
+//!   deficit; meanwhile the budget stays at |ΔE_nd| and the wall is gone.
+//!
+//! ## The budget
+//!
+//! Two numbers, both in J:
+//!
+//! - the **floor** `L(k) ≤ 0`, the lowest normal energy so far (`L(0) = 0`);
+//! - the **allowance** `A(k)`, a token bucket that earns |ΔE_nd| per tick up to the cap
+//!   `C = N_C |ΔE_nd|` ([`SAVED_TICKS`] `N_C`) and is spent only by new lows of E_n:
+//!
+//! ```text
+//! spent(k−1) = max(0, L(k−1) − E_n(k))          the new low booked over tick k−1
+//! L(k)       = min(L(k−1), E_n(k))  = L(k−1) − spent(k−1)
+//! A(k)       = min(A(k−1) − spent(k−1) + |ΔE_nd|, C),   A(−1) = 0
+//! B(k)       = (E_n(k) − L(k)) + max(A(k), 0)    the budget of tick k
+//! ```
+//!
+//! `E_n − L` is energy the wall booked since its lowest point: spending it makes no new
+//! low. `A` is what may still be spent below the floor.
+//!
+//! **Guarantee.** If every tick's booked loss is at most the budget of that tick
+//! (`E_n(k+1) ≥ E_n(k) − B(k)`, which the reservoir bound of [`super::bounded`] ensures
+//! while its assumptions hold), then `E_n(k+1) ≥ L(k) − A(k)`, so `spent(k) ≤ A(k)`,
+//! `A` never goes negative, `A(k) ≥ |ΔE_nd|`, and summing `spent = A(k) − A(k+1) + |ΔE_nd|`
+//! (or less, at the cap) over the first k ticks,
+//!
+//! ```text
+//! E_n(k) ≥ L(k) = −Σ_{j<k} spent(j) ≥ −(k |ΔE_nd| + A(0) − A(k)) ≥ −k |ΔE_nd|
+//! ```
+//!
+//! — the issue's criterion, on every tick, not only at the end of a run. Over any window
+//! of w ticks the floor falls by at most `C + w |ΔE_nd|`: the cap bounds a burst.
+//! Where an assumption was violated and a tick lost more than its budget, `A` goes
+//! negative — a debt that the following ticks' allowance repays before anything can be
+//! spent below the floor again — so the bound becomes `−k |ΔE_nd| − (the excess losses)`.
+//!
+//! ## The cap
+//!
+//! `C` = [`SAVED_TICKS`] = 1000 ticks of allowance (1 s at 1 kHz; 10⁻³ J on the paper's
+//! device with `auto`): enough for five saturated first-contact ticks on the paper's
+//! device (2·10⁻⁴ J each, above), and a bound of one second's allowance on any burst below
+//! the floor. On the population of docs/robustness.md the results are flat between 300
+//! and 3000 ticks and worse at 100; no cap at all would let a long free-space approach
+//! save an unbounded amount.
+//!
+//! Panic contract: total; non-finite energies leave the state unchanged and give a zero
+//! budget.
+
+use crate::Real;
+
+/// The allowance saved at most, in ticks of |ΔE_nd|: `C = SAVED_TICKS × |ΔE_nd|`.
+pub const SAVED_TICKS: Real = 1000.0;
+
+/// The floor and the allowance of the bounded controller (see the module doc).
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct Budget {
+    floor: Real,
+    allowance: Real,
+}
+
+impl Budget {
+    /// No history: floor 0 J, allowance 0 J (the first update earns the first |ΔE_nd|).
+    pub const fn new() -> Self {
+        Budget {
+            floor: 0.0,
+            allowance: 0.0,
+        }
+    }
+
+    /// Tick k: book the observed normal energy `energy_n` = E_n(k) (J) and earn one tick's
+    /// allowance |`delta_e_nd`| (J). Returns the budget `B(k)` (J, ≥ 0; 0 when anything is
+    /// not finite).
+    ///
+    /// ```
+    /// use hapbrake_core::controller::budget::Budget;
+    /// let mut b = Budget::new();
+    /// // three quiet ticks save three allowances
+    /// for _ in 0..3 {
+    ///     b.update(0.0, -1.0e-6);
+    /// }
+    /// assert!((b.update(0.0, -1.0e-6) - 4.0e-6).abs() < 1e-12);
+    /// // a new low of −2 µJ is paid from the allowance, the floor follows it
+    /// let left = b.update(-2.0e-6, -1.0e-6);
+    /// assert!((left - 3.0e-6).abs() < 1e-12);
+    /// assert_eq!(b.floor(), -2.0e-6);
+    /// ```
+    pub fn update(&mut self, energy_n: Real, delta_e_nd: Real) -> Real {
+        let de = libm::fabsf(delta_e_nd);
+        if !energy_n.is_finite() || !de.is_finite() {
+            return 0.0;
+        }
+        let spent = (self.floor - energy_n).max(0.0);
+        self.floor = self.floor.min(energy_n);
+        self.allowance = (self.allowance - spent + de).min(SAVED_TICKS * de);
+        self.available(energy_n)
+    }
+
+    /// The budget `(E_n − L) + max(A, 0)` (J) at normal energy `energy_n` (J), without
+    /// booking anything.
+    pub fn available(&self, energy_n: Real) -> Real {
+        let b = (energy_n - self.floor).max(0.0) + self.allowance.max(0.0);
+        if b.is_finite() {
+            b
+        } else {
+            0.0
+        }
+    }
+
+    /// The floor `L`, J (≤ 0): the lowest normal energy booked so far.
+    pub fn floor(&self) -> Real {
+        self.floor
+    }
+
+    /// The allowance `A`, J (negative: a debt after a tick that lost more than its budget).
+    pub fn allowance(&self) -> Real {
+        self.allowance
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_allowance_saturates_at_the_cap() {
+        let mut b = Budget::new();
+        for _ in 0..5000 {
+            b.update(0.0, -1.0e-6);
+        }
+        assert!((b.allowance() - 1.0e-3).abs() < 1e-9, "{}", b.allowance());
+        assert_eq!(b.floor(), 0.0);
+    }
+
+    #[test]
+    fn energy_above_the_floor_is_spent_without_touching_the_allowance() {
+        let mut b = Budget::new();
+        b.update(0.0, -1.0e-6);
+        b.update(-5.0e-6, -1.0e-6); // a low: 5 µJ spent (more than saved: a debt)
+        assert!(b.allowance() < 0.0);
+        // the wall books 1 mJ: all of it is budget, the debt is not
+        let budget = b.update(1.0e-3 - 5.0e-6, -1.0e-6);
+        assert!((budget - 1.0e-3).abs() < 1e-9, "{budget}");
+        // back down to the floor: nothing new is spent
+        b.update(-5.0e-6, -1.0e-6);
+        assert_eq!(b.floor(), -5.0e-6);
+    }
+
+    #[test]
+    fn a_debt_is_repaid_before_anything_is_spent_below_the_floor() {
+        let mut b = Budget::new();
+        b.update(-1.0e-5, -1.0e-6); // 10 µJ below with 1 µJ earned: 9 µJ of debt
+        assert!((b.allowance() + 9.0e-6).abs() < 1e-12);
+        assert_eq!(b.available(-1.0e-5), 0.0);
+        for _ in 0..9 {
+            b.update(-1.0e-5, -1.0e-6);
+        }
+        assert!(b.allowance().abs() < 1e-12);
+        assert!((b.update(-1.0e-5, -1.0e-6) - 1.0e-6).abs() < 1e-12);
+    }
+
+    #[test]
+    fn non_finite_energy_gives_no_budget_and_keeps_the_state() {
+        let mut b = Budget::new();
+        b.update(0.0, -1.0e-6);
+        let before = b;
+        assert_eq!(b.update(Real::NAN, -1.0e-6), 0.0);
+        assert_eq!(b.update(Real::NEG_INFINITY, -1.0e-6), 0.0);
+        assert_eq!(b, before);
+    }
+
+    /// The guarantee of the module doc, on a random walk of bookings that never lose more
+    /// than the tick's budget: `E_n(k) ≥ −k |ΔE_nd|` on every tick.
+    #[test]
+    fn floor_falls_at_most_one_allowance_per_tick() {
+        let de = 1.0e-6;
+        let mut b = Budget::new();
+        let mut e: Real = 0.0;
+        let mut seed: u32 = 12345;
+        for k in 0..20_000u32 {
+            let budget = b.update(e, -de);
+            assert!(e >= -(k as Real) * de * (1.0 + 1e-3), "tick {k}: {e}");
+            // a pseudo-random booking in [−budget, +budget/2]
+            seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            let u = (seed >> 8) as Real / (1u32 << 24) as Real;
+            e += budget * (1.5 * u - 1.0);
+        }
+    }
+}
