@@ -127,8 +127,8 @@ pub trait Kinematics {
 
     /// An upper bound (m), valid at every configuration, on the first-order remainder
     /// `|x(q + dq) − x(q) − J(q) dq|` of a brake-shaft step `dq` (rad), or `None` when the
-    /// model cannot give one cheaply (the bounded controller then evaluates
-    /// [`Kinematics::position`] instead).
+    /// model cannot give one cheaply. (The bounded controller bounds the remainder over a
+    /// whole box of steps from [`Kinematics::chain`] instead, which every model has.)
     fn remainder_bound(&self, dq: Vec2) -> Option<Real> {
         let _ = dq;
         None
@@ -178,7 +178,7 @@ pub enum Elbow {
 /// `½ (l1 δ1² + l2 δ2²)·(1 + max δ²/9)` for absolute link-angle increments `δ` (rad): the
 /// remainder bound of a planar two-link arm `x = l1 e(a1) + l2 e(a2)`, since
 /// `|e(a + δ) − e(a) − e'(a) δ|² = (1 − cos δ)² + (δ − sin δ)² ≤ (δ²/2)² (1 + δ²/9)`.
-fn two_link_remainder(l1: Real, l2: Real, d: Vec2) -> Real {
+pub(crate) fn two_link_remainder(l1: Real, l2: Real, d: Vec2) -> Real {
     let (a, b) = (d.x * d.x, d.y * d.y);
     0.5 * (l1 * a + l2 * b) * (1.0 + a.max(b) / 9.0)
 }

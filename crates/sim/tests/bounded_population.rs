@@ -37,14 +37,14 @@ proptest! {
         let s = m.scenario(ControllerKind::Bounded, rate, 3.0).unwrap();
         let de32 = s.controller.delta_e_nd;
         let de = f64::from(de32).abs();
-        let mut budget = Budget::new();
+        let mut budget = Budget::new(de32);
         let mut prev: Option<(Record, f64)> = None;
         let (mut checked, mut violated) = (0u32, 0u32);
         let (mut worst, mut worst_rate): (f64, f64) = (0.0, 0.0);
         let mut k = 0u32;
         let metrics = s.run_with(|r| {
             // the record's energy is the controller's f32 one: the replay is exact
-            let b = f64::from(budget.update(r.energy_n, de32));
+            let b = f64::from(budget.update(r.energy_n));
             if let Some((p, pb)) = prev {
                 let v = |x: f32, y: f32| DVec2::new(x.into(), y.into());
                 let n = v(p.fve_x, p.fve_y).normalize_or_zero();

@@ -84,13 +84,12 @@
 //! - **(A3) sample-and-hold of the force**: the force chosen at tick k acts unchanged
 //!   until tick k+1 and the observer books it with the held normal n(k) (true by
 //!   construction of the controller and of eq. 14);
-//! - **(A4) curvature**: none assumed for the two kinematic models here — the interval's
-//!   lower end is lowered by [`Kinematics::remainder_bound`], the exact bound
-//!   `½ Σ l_i δ_i² (1 + δ²/9)` on how far a two-link arm's path bends away from its tangent
-//!   over a step of link angles δ, at the worst corner of the box. For a model without a
-//!   closed form the kinematics are evaluated exactly at the box's worst corner, and the
-//!   curvature inside the box is what `μ = 1 %` must cover. `μ` also covers `f32`
-//!   rounding.
+//! - **(A4) curvature**: none assumed for a device described by its serial chain
+//!   ([`crate::kinematics::Kinematics::chain`], which every model has): the interval's
+//!   lower end is lowered by [`box_remainder`], the bound `½ Σ l_i δ_i² (1 + δ²/9)` on how
+//!   far a two-link arm's path bends away from its tangent over a step of absolute link
+//!   angles δ, at the largest `|δ_i|` over the box of next steps. `μ = 1 %` ([`MARGIN`])
+//!   covers `f32` rounding.
 //!
 //! (A1) and (A2) give, for the integer count differences,
 //! `|u_i(k+1) − u_i(k)| < (1 + 2) r_i`, so `u_i(k+1) ∈ u_i(k) ± s r_i` with
@@ -106,8 +105,7 @@
 //! ξ(k+1) ∈ [ξ_lo, ξ_hi] = Σ_i j_i · [min(0, u_i − s r_i), max(0, u_i + s r_i)]
 //! ```
 //!
-//! with `ξ_lo` lowered to the exact normal displacement at the worst corner when that is
-//! smaller.
+//! with `ξ_lo` lowered by the curvature bound.
 //!
 //! On the first tick there is no previous reading and so no interval: α = 0 there (no
 //! force is booked or displayed until the controller has seen one step).
@@ -155,9 +153,8 @@
 //!
 //! Panic contract: total; α is always in [0, 1], and 0 for non-finite inputs.
 
-use crate::kinematics::Kinematics;
 use crate::Real;
-use glam::Vec2;
+use glam::{Mat2, Vec2};
 
 /// Counts of slack per shaft on the next tick's displacement: one for the quantisation
 /// of the reading (A1), one for a true change of one count per tick (A2).
@@ -185,28 +182,18 @@ pub struct BoundedInput {
     pub shaft_step: Vec2,
     /// Whether `shaft_step` was measured (false on the first tick: no previous reading).
     pub has_history: bool,
-    /// How the curvature of the handle's path over the next step is accounted for (m).
-    pub curvature: Curvature,
+    /// The kinematics' brake-shaft → absolute link angle map
+    /// ([`crate::kinematics::SerialChain::link_angles`], rad/rad), for the curvature
+    /// bound (A4); zero: straight steps assumed.
+    pub link_angles: Mat2,
+    /// The link lengths of the kinematics' serial chain, m.
+    pub link_lengths: Vec2,
     /// Encoder resolution of each shaft, rad per count.
     pub resolution: Vec2,
     /// The force-approximation torques before α and the limit, N·m.
     pub tau_vec: Vec2,
     /// Brake torque limit per shaft, N·m.
     pub torque_limit: Vec2,
-}
-
-/// The curvature term of the interval's lower end.
-#[derive(Clone, Copy, Debug, PartialEq, Default)]
-pub enum Curvature {
-    /// Not accounted for (out of contact, or a caller that assumes straight steps).
-    #[default]
-    None,
-    /// An upper bound on the remainder over the box of next steps ([`box_remainder`]), m:
-    /// subtracted from the linear lower end.
-    Remainder(Real),
-    /// The exact normal displacement to the box's [`worst_corner`], m: the lower end is
-    /// the smaller of it and the linear one.
-    Corner(Real),
 }
 
 /// The bounded gain and its parts.
@@ -216,31 +203,35 @@ pub struct BoundedAlpha {
     pub alpha: Real,
     /// Eq. 16's gain.
     pub eq16: Real,
-    /// The saturation gain `min_i τ_max,i / |τ_vec,i|` (capped at 1).
+    /// The saturation gain `min_i τ_max,i / |τ_vec,i|` (capped at 1): `sat(α τ_vec) =
+    /// min(α, saturation) τ_vec`.
     pub saturation: Real,
-    /// The reservoir gain (capped at 1).
-    pub reservoir: Real,
+    /// Whether the reservoir bound decided α (`α = B / W < min(α₁₆, cap)`).
+    pub reservoir_bound: bool,
     /// The interval `[ξ_lo, ξ_hi]` assumed for the next normal displacement, m.
     pub next_normal_step: (Real, Real),
 }
 
 /// `min_i limit_i / |τ_i|` over the shafts with a non-zero torque, capped at 1: the
-/// largest α for which `α τ` is within the torque limit (dimensionless).
+/// largest α for which `α τ` is within the torque limit (dimensionless). One division:
+/// the binding shaft is found by comparing `|τ_i| limit_j` without dividing.
+#[inline]
 pub fn saturation_alpha(tau: Vec2, limit: Vec2) -> Real {
     if !tau.is_finite() {
         return 0.0;
     }
-    let mut a: Real = 1.0;
-    for (t, l) in [(tau.x, limit.x), (tau.y, limit.y)] {
-        let m = libm::fabsf(t);
-        if m > 0.0 {
-            let r = l.max(0.0) / m;
-            // `!(r >= a)` also catches NaN
-            if !(r >= a) {
-                a = r;
-            }
-        }
+    let (t, l) = (tau.abs(), limit.max(Vec2::ZERO));
+    let (tb, lb) = if t.x * l.y >= t.y * l.x {
+        (t.x, l.x)
+    } else {
+        (t.y, l.y)
+    };
+    // within the limit (a zero torque included): nothing to scale; `!(tb > lb)` also
+    // catches a NaN limit
+    if !(tb > lb) {
+        return if lb.is_nan() { 0.0 } else { 1.0 };
     }
+    let a = lb / tb;
     if a.is_finite() {
         a.clamp(0.0, 1.0)
     } else {
@@ -255,28 +246,48 @@ pub fn next_shaft_step(u: Real, r: Real) -> (Real, Real) {
     ((u - slack).min(0.0), (u + slack).max(0.0))
 }
 
+/// [`next_shaft_step`] of both shafts: the box `[lo, hi]` of the next tick's shaft
+/// displacements (rad).
+#[inline]
+pub fn next_shaft_steps(shaft_step: Vec2, resolution: Vec2) -> (Vec2, Vec2) {
+    let slack = resolution * SLACK_COUNTS;
+    (
+        (shaft_step - slack).min(Vec2::ZERO),
+        (shaft_step + slack).max(Vec2::ZERO),
+    )
+}
+
 /// The interval `[ξ_lo, ξ_hi]` (m) of the next tick's normal displacement under (A1),
-/// (A2), (A4): `Σ_i j_i u'_i` over each shaft's interval [`next_shaft_step`].
-pub fn next_normal_step(normal_per_rad: Vec2, shaft_step: Vec2, resolution: Vec2) -> (Real, Real) {
-    let (mut lo, mut hi) = (0.0, 0.0);
-    for (j, u, r) in [
-        (normal_per_rad.x, shaft_step.x, resolution.x),
-        (normal_per_rad.y, shaft_step.y, resolution.y),
-    ] {
-        let (a, b) = next_shaft_step(u, r);
-        let (ja, jb) = (j * a, j * b);
-        lo += ja.min(jb);
-        hi += ja.max(jb);
-    }
-    (lo, hi)
+/// (A2), without curvature: `Σ_i j_i u'_i` over the box `[lo, hi]` of shaft steps
+/// ([`next_shaft_steps`]).
+#[inline]
+pub fn next_normal_step(normal_per_rad: Vec2, lo: Vec2, hi: Vec2) -> (Real, Real) {
+    let (a, b) = (normal_per_rad * lo, normal_per_rad * hi);
+    let (l, h) = (a.min(b), a.max(b));
+    (l.x + l.y, h.x + h.y)
+}
+
+/// An upper bound (m) on the first-order remainder `|x(q + dq) − x(q) − J(q) dq|` over
+/// the box `dq ∈ [lo, hi]` (rad) for a serial chain with brake-shaft → link angle map
+/// `link_angles` and link lengths `lengths` (m): the two-link bound
+/// `½ Σ l_i δ_i² (1 + max δ²/9)` at the largest absolute link-angle step `δ_i` over the
+/// box. It grows with each `|δ_i|`, and `δ = A dq` is linear, so the largest `|δ_i|` is at
+/// a corner and is found per row without visiting the corners.
+#[inline]
+pub fn box_remainder(link_angles: Mat2, lengths: Vec2, lo: Vec2, hi: Vec2) -> Real {
+    let (a0, a1) = (link_angles.x_axis * lo.x, link_angles.x_axis * hi.x);
+    let (b0, b1) = (link_angles.y_axis * lo.y, link_angles.y_axis * hi.y);
+    let top = a0.max(a1) + b0.max(b1);
+    let bottom = a0.min(a1) + b0.min(b1);
+    let d = top.abs().max(bottom.abs());
+    crate::kinematics::two_link_remainder(lengths.x, lengths.y, d)
 }
 
 /// The reservoir gain: the largest α in [0, 1] with
 /// `α max(0, −min(φ ξ_lo, φ ξ_hi))(1 + μ) ≤ B` for the budget `budget` = B (J), the force
 /// `f_vec_n` = φ (N) and the interval `step` = [ξ_lo, ξ_hi] (m).
 pub fn reservoir_alpha(budget: Real, f_vec_n: Real, step: (Real, Real)) -> Real {
-    let worst = (f_vec_n * step.0).min(f_vec_n * step.1);
-    let loss = (-worst).max(0.0) * (1.0 + MARGIN);
+    let loss = worst_loss(f_vec_n, step);
     if !budget.is_finite() || !loss.is_finite() {
         return 0.0;
     }
@@ -289,82 +300,60 @@ pub fn reservoir_alpha(budget: Real, f_vec_n: Real, step: (Real, Real)) -> Real 
     (budget / loss).clamp(0.0, 1.0)
 }
 
+/// `W = max(0, −min(φ ξ_lo, φ ξ_hi))(1 + μ)`, J: the largest normal energy the force `φ`
+/// (N) could lose over a displacement in `step` (m).
+#[inline]
+pub fn worst_loss(f_vec_n: Real, step: (Real, Real)) -> Real {
+    let worst = (f_vec_n * step.0).min(f_vec_n * step.1);
+    (-worst).max(0.0) * (1.0 + MARGIN)
+}
+
 /// The normal handle displacement over the last tick, `Σ_i j_i u_i`, m (inward > 0).
+#[inline]
 pub fn last_normal_step(normal_per_rad: Vec2, shaft_step: Vec2) -> Real {
-    normal_per_rad.x * shaft_step.x + normal_per_rad.y * shaft_step.y
-}
-
-/// The shaft displacement (rad) to the corner of the box of next steps that the linear
-/// model says moves the handle furthest outward.
-pub fn worst_corner(normal_per_rad: Vec2, shaft_step: Vec2, resolution: Vec2) -> Vec2 {
-    let pick = |j: Real, u: Real, r: Real| {
-        let (a, b) = next_shaft_step(u, r);
-        if j >= 0.0 {
-            a
-        } else {
-            b
-        }
-    };
-    Vec2::new(
-        pick(normal_per_rad.x, shaft_step.x, resolution.x),
-        pick(normal_per_rad.y, shaft_step.y, resolution.y),
-    )
-}
-
-/// The largest first-order remainder of the kinematics (m) over the corners of the box of
-/// next steps ([`next_shaft_step`]), from [`Kinematics::remainder_bound`] (`None` when the
-/// model has no closed form). The remainder is a convex function of the step, so its
-/// maximum over the box is at a corner.
-pub fn box_remainder<K: Kinematics>(kin: &K, shaft_step: Vec2, resolution: Vec2) -> Option<Real> {
-    let (a0, a1) = next_shaft_step(shaft_step.x, resolution.x);
-    let (b0, b1) = next_shaft_step(shaft_step.y, resolution.y);
-    let mut worst: Real = 0.0;
-    for c in [
-        Vec2::new(a0, b0),
-        Vec2::new(a0, b1),
-        Vec2::new(a1, b0),
-        Vec2::new(a1, b1),
-    ] {
-        worst = worst.max(kin.remainder_bound(c)?);
-    }
-    Some(worst)
+    normal_per_rad.dot(shaft_step)
 }
 
 /// The bounded gain `α = min(α₁₆, cap, α_res)` (1 out of contact), with the cap 1 after an
 /// inward tick and `α_sat` otherwise (see the module doc).
+///
+/// The reservoir gain is only divided out when it binds: `min(α₁₆, cap) · W ≤ B` is
+/// checked first (the same inequality the guarantee needs).
+#[inline]
 pub fn bounded_alpha(i: &BoundedInput) -> BoundedAlpha {
-    let (lo, hi) = next_normal_step(i.normal_per_rad, i.shaft_step, i.resolution);
-    let step = match i.curvature {
-        Curvature::Remainder(r) if r.is_finite() => (lo - r.max(0.0), hi),
-        // the exact corner covers the curvature of the step; the margin the box's own
-        Curvature::Corner(c) if c.is_finite() => (lo.min(c), hi),
-        Curvature::None => (lo, hi),
-        // non-finite: no bound at all
-        _ => (Real::NEG_INFINITY, hi),
-    };
     if !i.in_contact {
         return BoundedAlpha {
             alpha: 1.0,
             eq16: 1.0,
             saturation: 1.0,
-            reservoir: 1.0,
-            next_normal_step: step,
+            reservoir_bound: false,
+            next_normal_step: (0.0, 0.0),
         };
     }
+    let (lo, hi) = next_shaft_steps(i.shaft_step, i.resolution);
+    let (l, h) = next_normal_step(i.normal_per_rad, lo, hi);
+    let rem = box_remainder(i.link_angles, i.link_lengths, lo, hi);
+    // a non-finite remainder: no bound at all
+    let step = (if rem.is_finite() { l - rem.max(0.0) } else { Real::NEG_INFINITY }, h);
     let eq16 = super::indirect_alpha(true, i.p, i.delta_e_nd);
     let saturation = saturation_alpha(i.tau_vec, i.torque_limit);
-    // no previous reading, no bound on the next step: no budget either
-    let reservoir = if i.has_history {
-        reservoir_alpha(i.budget, i.f_vec_n, step)
-    } else {
-        0.0
-    };
     let cap = if last_normal_step(i.normal_per_rad, i.shaft_step) > 0.0 {
         1.0
     } else {
         saturation
     };
-    let a = eq16.min(cap).min(reservoir);
+    let wanted = eq16.min(cap);
+    let loss = worst_loss(i.f_vec_n, step);
+    let budget = i.budget;
+    // no previous reading, no bound on the next step: no budget either
+    let (a, bound) = if !i.has_history || !budget.is_finite() || !loss.is_finite() {
+        (0.0, true)
+    } else if wanted * loss <= budget {
+        (wanted, false)
+    } else {
+        // loss > budget / wanted ≥ 0 here, so loss > 0
+        (budget.max(0.0) / loss, true)
+    };
     BoundedAlpha {
         alpha: if a.is_finite() {
             a.clamp(0.0, 1.0)
@@ -373,7 +362,7 @@ pub fn bounded_alpha(i: &BoundedInput) -> BoundedAlpha {
         },
         eq16,
         saturation,
-        reservoir,
+        reservoir_bound: bound,
         next_normal_step: step,
     }
 }
@@ -395,6 +384,37 @@ mod tests {
         assert_eq!(saturation_alpha(Vec2::ZERO, Vec2::splat(0.5)), 1.0);
         assert_eq!(saturation_alpha(Vec2::new(1.0, 0.0), Vec2::ZERO), 0.0);
         assert_eq!(saturation_alpha(Vec2::new(Real::NAN, 0.0), Vec2::ONE), 0.0);
+        assert_eq!(saturation_alpha(Vec2::new(0.0, 1.0), Vec2::new(0.5, 0.0)), 0.0);
+        // the shaft with the larger |τ| / limit binds, whichever is larger in |τ|
+        assert_eq!(saturation_alpha(Vec2::new(4.0, 1.0), Vec2::new(8.0, 0.25)), 0.25);
+        assert_eq!(saturation_alpha(Vec2::new(4.0, 1.0), Vec2::new(2.0, 0.8)), 0.5);
+    }
+
+    /// The one-division gain agrees with the per-shaft minimum it replaces.
+    #[test]
+    fn saturation_gain_is_the_per_shaft_minimum() {
+        let mut seed: u32 = 7;
+        let mut next = || {
+            seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            (seed >> 8) as Real / (1u32 << 24) as Real
+        };
+        for _ in 0..10_000 {
+            let tau = Vec2::new(next() * 4.0 - 2.0, next() * 4.0 - 2.0);
+            let lim = Vec2::new(next(), next());
+            let mut want: Real = 1.0;
+            for (t, l) in [(tau.x, lim.x), (tau.y, lim.y)] {
+                if t != 0.0 {
+                    want = want.min(l / t.abs());
+                }
+            }
+            let got = saturation_alpha(tau, lim);
+            assert!((got - want).abs() <= 1e-6 * want.max(1e-6), "{tau} {lim}: {got} vs {want}");
+        }
+    }
+
+    fn interval(j: Vec2, u: Vec2, r: Vec2) -> (Real, Real) {
+        let (lo, hi) = next_shaft_steps(u, r);
+        next_normal_step(j, lo, hi)
     }
 
     #[test]
@@ -402,14 +422,14 @@ mod tests {
         let r = Vec2::splat(1.0e-3);
         // both shafts 10 counts inward (j > 0 for shaft 1, j < 0 for shaft 2): even a stop
         // of either moves nothing outward
-        let step = next_normal_step(Vec2::new(0.01, -0.005), Vec2::new(0.01, -0.01), r);
+        let step = interval(Vec2::new(0.01, -0.005), Vec2::new(0.01, -0.01), r);
         assert_eq!(step.0, 0.0, "{step:?}");
         assert_eq!(reservoir_alpha(1.0e-6, 100.0, step), 1.0);
         // one shaft inward, the other at rest: the resting one's two counts bound it
-        let one = next_normal_step(Vec2::new(0.01, -0.005), Vec2::new(0.01, 0.0), r);
+        let one = interval(Vec2::new(0.01, -0.005), Vec2::new(0.01, 0.0), r);
         assert!((one.0 + 2.0 * 0.005 * 1.0e-3).abs() < 1e-9, "{one:?}");
         // at rest the slack alone bounds it
-        let rest = next_normal_step(Vec2::new(0.01, -0.005), Vec2::ZERO, r);
+        let rest = interval(Vec2::new(0.01, -0.005), Vec2::ZERO, r);
         let lo = -2.0 * (0.01 + 0.005) * 1.0e-3;
         assert!((rest.0 - lo).abs() < 1e-9, "{rest:?}");
         let a = reservoir_alpha(1.0e-6, 100.0, rest);
@@ -432,10 +452,35 @@ mod tests {
         assert!((a + 0.002).abs() < 1e-9 && (b - 0.002).abs() < 1e-9);
         // shaft 1 +10 counts outward (j < 0), shaft 2 +10 counts inward (j > 0): the stop
         // of shaft 2 leaves shaft 1's 12 counts outward
-        let step = next_normal_step(Vec2::new(-0.01, 0.01), Vec2::new(0.01, 0.01), r);
+        let step = interval(Vec2::new(-0.01, 0.01), Vec2::new(0.01, 0.01), r);
         assert!((step.0 + 0.01 * 0.012).abs() < 1e-9, "{step:?}");
-        let c = worst_corner(Vec2::new(-0.01, 0.01), Vec2::new(0.01, 0.01), r);
-        assert!((c.x - 0.012).abs() < 1e-9 && c.y == 0.0, "{c:?}");
+    }
+
+    /// The box remainder bounds the exact remainder of both kinematic models at every
+    /// corner and inside the box.
+    #[test]
+    fn box_remainder_holds_against_the_kinematics() {
+        use crate::kinematics::{CoupledTendon, Kinematics, TwoLink};
+        fn check<K: Kinematics>(k: K, q: Vec2, lo: Vec2, hi: Vec2) {
+            let c = k.chain();
+            let bound = box_remainder(c.link_angles(), c.lengths, lo, hi);
+            let (x, j) = k.evaluate(q);
+            for s in 0..=4 {
+                for t in 0..=4 {
+                    let dq = lo + (hi - lo) * Vec2::new(s as Real / 4.0, t as Real / 4.0);
+                    let r = (k.position(q + dq) - x - j * dq).length();
+                    assert!(r <= bound * 1.001 + 1e-7, "{q} {dq}: {r} > {bound}");
+                }
+            }
+        }
+        for (q, lo, hi) in [
+            (Vec2::new(10.4, -1.3), Vec2::new(-0.02, 0.0), Vec2::new(0.0, 0.03)),
+            (Vec2::new(0.3, 0.2), Vec2::new(-0.05, -0.01), Vec2::new(0.01, 0.04)),
+            (Vec2::new(1.0, 2.0), Vec2::new(0.0, -0.02), Vec2::new(0.02, 0.0)),
+        ] {
+            check(CoupledTendon::PAPER, q, lo, hi);
+            check(TwoLink::new(0.15, 0.12), q, lo, hi);
+        }
     }
 
     #[test]
@@ -464,7 +509,8 @@ mod tests {
             normal_per_rad: Vec2::new(0.01, -0.004),
             shaft_step: Vec2::new(1.0e-3, 0.0),
             has_history: true,
-            curvature: Curvature::None,
+            link_angles: Mat2::ZERO,
+            link_lengths: Vec2::ZERO,
             resolution: Vec2::splat(4.0e-4),
             tau_vec: Vec2::new(0.0, -10.0),
             torque_limit: Vec2::splat(0.5),
@@ -488,7 +534,8 @@ mod tests {
             normal_per_rad: Vec2::new(0.01, -0.004),
             shaft_step: Vec2::new(1.0e-4, 0.0),
             has_history: true,
-            curvature: Curvature::None,
+            link_angles: Mat2::ZERO,
+            link_lengths: Vec2::ZERO,
             resolution: Vec2::splat(4.0e-4),
             tau_vec: Vec2::new(0.0, -0.1),
             torque_limit: Vec2::splat(0.565),

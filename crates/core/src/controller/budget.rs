@@ -59,8 +59,7 @@
 //! and 3000 ticks and worse at 100; no cap at all would let a long free-space approach
 //! save an unbounded amount.
 //!
-//! Panic contract: total; non-finite energies leave the state unchanged and give a zero
-//! budget.
+//! Panic contract: total; a non-finite budget is reported as zero.
 
 use crate::Real;
 
@@ -72,50 +71,56 @@ pub const SAVED_TICKS: Real = 1000.0;
 pub struct Budget {
     floor: Real,
     allowance: Real,
+    rate: Real,
+    cap: Real,
 }
 
 impl Budget {
-    /// No history: floor 0 J, allowance 0 J (the first update earns the first |ΔE_nd|).
-    pub const fn new() -> Self {
+    /// No history — floor 0 J, allowance 0 J (the first update earns the first |ΔE_nd|) —
+    /// for the allowance |`delta_e_nd`| (J) per tick.
+    pub fn new(delta_e_nd: Real) -> Self {
+        let rate = libm::fabsf(delta_e_nd);
         Budget {
             floor: 0.0,
             allowance: 0.0,
+            rate,
+            cap: SAVED_TICKS * rate,
         }
     }
 
     /// Tick k: book the observed normal energy `energy_n` = E_n(k) (J) and earn one tick's
-    /// allowance |`delta_e_nd`| (J). Returns the budget `B(k)` (J, ≥ 0; 0 when anything is
-    /// not finite).
+    /// allowance. Returns the budget `B(k)` (J, ≥ 0; 0 when it is not finite: a NaN E_n
+    /// books nothing, an overflowed E_n = −∞ ends the budget for good).
     ///
     /// ```
     /// use hapbrake_core::controller::budget::Budget;
-    /// let mut b = Budget::new();
+    /// let mut b = Budget::new(-1.0e-6);
     /// // three quiet ticks save three allowances
     /// for _ in 0..3 {
-    ///     b.update(0.0, -1.0e-6);
+    ///     b.update(0.0);
     /// }
-    /// assert!((b.update(0.0, -1.0e-6) - 4.0e-6).abs() < 1e-12);
+    /// assert!((b.update(0.0) - 4.0e-6).abs() < 1e-12);
     /// // a new low of −2 µJ is paid from the allowance, the floor follows it
-    /// let left = b.update(-2.0e-6, -1.0e-6);
+    /// let left = b.update(-2.0e-6);
     /// assert!((left - 3.0e-6).abs() < 1e-12);
     /// assert_eq!(b.floor(), -2.0e-6);
     /// ```
-    pub fn update(&mut self, energy_n: Real, delta_e_nd: Real) -> Real {
-        let de = libm::fabsf(delta_e_nd);
-        if !energy_n.is_finite() || !de.is_finite() {
-            return 0.0;
-        }
+    #[inline]
+    pub fn update(&mut self, energy_n: Real) -> Real {
+        // a NaN compares false: it spends nothing and leaves the floor
         let spent = (self.floor - energy_n).max(0.0);
         self.floor = self.floor.min(energy_n);
-        self.allowance = (self.allowance - spent + de).min(SAVED_TICKS * de);
+        self.allowance = (self.allowance - spent + self.rate).min(self.cap);
         self.available(energy_n)
     }
 
     /// The budget `(E_n − L) + max(A, 0)` (J) at normal energy `energy_n` (J), without
     /// booking anything.
+    #[inline]
     pub fn available(&self, energy_n: Real) -> Real {
         let b = (energy_n - self.floor).max(0.0) + self.allowance.max(0.0);
-        if b.is_finite() {
+        // `max` would turn a NaN E_n into 0 J above the floor: no budget instead
+        if b.is_finite() && !energy_n.is_nan() {
             b
         } else {
             0.0
@@ -139,9 +144,9 @@ mod tests {
 
     #[test]
     fn the_allowance_saturates_at_the_cap() {
-        let mut b = Budget::new();
+        let mut b = Budget::new(-1.0e-6);
         for _ in 0..5000 {
-            b.update(0.0, -1.0e-6);
+            b.update(0.0);
         }
         assert!((b.allowance() - 1.0e-3).abs() < 1e-9, "{}", b.allowance());
         assert_eq!(b.floor(), 0.0);
@@ -149,39 +154,41 @@ mod tests {
 
     #[test]
     fn energy_above_the_floor_is_spent_without_touching_the_allowance() {
-        let mut b = Budget::new();
-        b.update(0.0, -1.0e-6);
-        b.update(-5.0e-6, -1.0e-6); // a low: 5 µJ spent (more than saved: a debt)
+        let mut b = Budget::new(-1.0e-6);
+        b.update(0.0);
+        b.update(-5.0e-6); // a low: 5 µJ spent (more than saved: a debt)
         assert!(b.allowance() < 0.0);
         // the wall books 1 mJ: all of it is budget, the debt is not
-        let budget = b.update(1.0e-3 - 5.0e-6, -1.0e-6);
+        let budget = b.update(1.0e-3 - 5.0e-6);
         assert!((budget - 1.0e-3).abs() < 1e-9, "{budget}");
         // back down to the floor: nothing new is spent
-        b.update(-5.0e-6, -1.0e-6);
+        b.update(-5.0e-6);
         assert_eq!(b.floor(), -5.0e-6);
     }
 
     #[test]
     fn a_debt_is_repaid_before_anything_is_spent_below_the_floor() {
-        let mut b = Budget::new();
-        b.update(-1.0e-5, -1.0e-6); // 10 µJ below with 1 µJ earned: 9 µJ of debt
+        let mut b = Budget::new(-1.0e-6);
+        b.update(-1.0e-5); // 10 µJ below with 1 µJ earned: 9 µJ of debt
         assert!((b.allowance() + 9.0e-6).abs() < 1e-12);
         assert_eq!(b.available(-1.0e-5), 0.0);
         for _ in 0..9 {
-            b.update(-1.0e-5, -1.0e-6);
+            b.update(-1.0e-5);
         }
         assert!(b.allowance().abs() < 1e-12);
-        assert!((b.update(-1.0e-5, -1.0e-6) - 1.0e-6).abs() < 1e-12);
+        assert!((b.update(-1.0e-5) - 1.0e-6).abs() < 1e-12);
     }
 
     #[test]
-    fn non_finite_energy_gives_no_budget_and_keeps_the_state() {
-        let mut b = Budget::new();
-        b.update(0.0, -1.0e-6);
-        let before = b;
-        assert_eq!(b.update(Real::NAN, -1.0e-6), 0.0);
-        assert_eq!(b.update(Real::NEG_INFINITY, -1.0e-6), 0.0);
-        assert_eq!(b, before);
+    fn non_finite_energy_gives_no_budget() {
+        let mut b = Budget::new(-1.0e-6);
+        b.update(0.0);
+        let floor = b.floor();
+        assert_eq!(b.update(Real::NAN), 0.0);
+        assert_eq!(b.floor(), floor);
+        assert!(b.update(0.0) > 0.0);
+        assert_eq!(b.update(Real::NEG_INFINITY), 0.0);
+        assert_eq!(b.update(0.0), 0.0);
     }
 
     /// The guarantee of the module doc, on a random walk of bookings that never lose more
@@ -189,11 +196,11 @@ mod tests {
     #[test]
     fn floor_falls_at_most_one_allowance_per_tick() {
         let de = 1.0e-6;
-        let mut b = Budget::new();
+        let mut b = Budget::new(-de);
         let mut e: Real = 0.0;
         let mut seed: u32 = 12345;
         for k in 0..20_000u32 {
-            let budget = b.update(e, -de);
+            let budget = b.update(e);
             assert!(e >= -(k as Real) * de * (1.0 + 1e-3), "tick {k}: {e}");
             // a pseudo-random booking in [−budget, +budget/2]
             seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);

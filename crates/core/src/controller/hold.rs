@@ -86,6 +86,7 @@ impl Default for Hold {
 }
 
 /// `g(e) = ((2 + e) / (2 − e))²` for `e ∈ [−1, 1]`: the per-tick factor of the holding gain.
+#[inline]
 pub fn hold_factor(e: Real) -> Real {
     let e = e.clamp(-1.0, 1.0);
     let r = (2.0 + e) / (2.0 - e);
@@ -133,6 +134,7 @@ impl Hold {
     /// let deep = Vec2::new(0.0, 2.0 * RELEASE_DEPTH_M);
     /// assert!((h.update(deep) - 0.09).abs() < 1e-6);
     /// ```
+    #[inline]
     pub fn update(&mut self, x: Vec2) -> Real {
         let d = self.depth(x);
         if d.is_finite() {

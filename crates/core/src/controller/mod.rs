@@ -52,7 +52,7 @@ use crate::fme::{approximate, saturate, FmeInput, Region};
 use crate::invalid::{Invalid, Value};
 use crate::kinematics::{Kinematics, Singular};
 use crate::Real;
-use glam::Vec2;
+use glam::{Mat2, Vec2};
 
 crate::name::named_enum! {
     /// Which controller computes α (`controller.kind`, `--controller`).
@@ -262,13 +262,20 @@ pub struct Controller<K, E> {
     budget: Budget,
     /// Bounded: the holding limit.
     hold: Hold,
+    /// Bounded: the kinematics' brake-shaft → link angle map (its serial chain).
+    link_angles: Mat2,
+    /// Bounded: the serial chain's link lengths, m.
+    link_lengths: Vec2,
 }
 
 impl<K: Kinematics, E: Environment> Controller<K, E> {
     /// A controller with zero initial energies; fails on an invalid configuration.
     pub fn new(kin: K, env: E, cfg: ControllerConfig) -> Result<Self, Invalid> {
         cfg.validate()?;
+        let chain = kin.chain();
         Ok(Controller {
+            link_angles: chain.link_angles(),
+            link_lengths: chain.lengths,
             kin,
             env,
             cfg,
@@ -278,7 +285,7 @@ impl<K: Kinematics, E: Environment> Controller<K, E> {
             held: Contact::default(),
             ve_countdown: 0,
             observer: EnergyObserver::new(0.0, 0.0),
-            budget: Budget::new(),
+            budget: Budget::new(cfg.delta_e_nd),
             hold: Hold::new(),
         })
     }
@@ -312,7 +319,7 @@ impl<K: Kinematics, E: Environment> Controller<K, E> {
         self.held = Contact::default();
         self.ve_countdown = 0;
         self.observer = EnergyObserver::new(0.0, 0.0);
-        self.budget = Budget::new();
+        self.budget = Budget::new(self.cfg.delta_e_nd);
         self.hold = Hold::new();
     }
 
@@ -382,7 +389,7 @@ impl<K: Kinematics, E: Environment> Controller<K, E> {
         let bounded = self.cfg.kind == ControllerKind::Bounded;
         if bounded {
             // book E_n(k) before anything can return: every tick's loss is accounted
-            out.budget = self.budget.update(out.energy_n, self.cfg.delta_e_nd);
+            out.budget = self.budget.update(out.energy_n);
         }
         // 2. the virtual environment at its own rate, held in between
         if self.ve_countdown == 0 {
@@ -419,6 +426,8 @@ impl<K: Kinematics, E: Environment> Controller<K, E> {
         let n = self.held.normal;
         let p = f_vec.dot(n) * v.dot(n) * self.cfg.period_s;
         out.delta_e_n = p;
+        // bounded: sat(α τ_vec) = min(α, α_sat) τ_vec with the α_sat it computed
+        let mut saturation: Option<Real> = None;
         let alpha = match self.cfg.kind {
             ControllerKind::Basic => 1.0,
             ControllerKind::Indirect => {
@@ -430,16 +439,6 @@ impl<K: Kinematics, E: Environment> Controller<K, E> {
             },
             ControllerKind::Bounded => {
                 let normal_per_rad = Vec2::new(n.dot(j.x_axis), n.dot(j.y_axis));
-                let r = self.cfg.encoder_resolution;
-                let curvature = if !(self.held.in_contact && has_history) {
-                    bounded::Curvature::None
-                } else if let Some(rem) = bounded::box_remainder(&self.kin, shaft_step, r) {
-                    bounded::Curvature::Remainder(rem)
-                } else {
-                    // no closed form: the exact position at the worst corner
-                    let c = bounded::worst_corner(normal_per_rad, shaft_step, r);
-                    bounded::Curvature::Corner((self.kin.position(s.q + c) - x).dot(n))
-                };
                 let b = bounded_alpha(&BoundedInput {
                     in_contact: self.held.in_contact,
                     p,
@@ -449,11 +448,13 @@ impl<K: Kinematics, E: Environment> Controller<K, E> {
                     normal_per_rad,
                     shaft_step,
                     has_history,
-                    curvature,
+                    link_angles: self.link_angles,
+                    link_lengths: self.link_lengths,
                     resolution: self.cfg.encoder_resolution,
                     tau_vec: a.torque,
                     torque_limit: self.cfg.torque_limit,
                 });
+                saturation = Some(b.saturation);
                 out.max_outward_m = (-b.next_normal_step.0).max(0.0);
                 b.alpha
             }
@@ -462,7 +463,13 @@ impl<K: Kinematics, E: Environment> Controller<K, E> {
         // 5. α before the torque limit
         out.f_vec = f_vec * alpha;
         out.tau_alpha = a.torque * alpha;
-        out.tau_cmd = saturate(out.tau_alpha, self.cfg.torque_limit);
+        out.tau_cmd = match saturation {
+            Some(g) => {
+                let lim = self.cfg.torque_limit.max(Vec2::ZERO);
+                (a.torque * alpha.min(g)).clamp(-lim, lim)
+            }
+            None => saturate(out.tau_alpha, self.cfg.torque_limit),
+        };
         if bounded && self.held.in_contact {
             out.hold = self.hold.update(x);
             out.tau_cmd *= out.hold;
