@@ -286,12 +286,16 @@ pub fn table(r: &Report, members: u32, seed: u64, wall_s: f64) -> String {
             if g.controller == "bounded" {
                 let _ = writeln!(
                     s,
-                    "  {:9} assumption (A2) violated in {} of {} runs ({} ticks); ΔE_nd auto median {}",
+                    "  {:9} assumption (A2) violated in {} of {} runs ({} ticks); ΔE_nd auto median {}; \
+                     allowance used median {} p95 {} max {}",
                     "",
                     g.runs_with_bound_violations,
                     g.runs,
                     g.bound_violation_ticks,
-                    qe(&g.delta_e_nd_j, |q| q.median)
+                    qe(&g.delta_e_nd_j, |q| q.median),
+                    q(&g.allowance_used, |q| q.median, 3),
+                    q(&g.allowance_used, |q| q.p95, 3),
+                    q(&g.allowance_used, |q| q.max, 3),
                 );
             }
             if g.errors > 0 || g.positive_brake_work_runs > 0 {
@@ -314,6 +318,12 @@ pub fn table(r: &Report, members: u32, seed: u64, wall_s: f64) -> String {
             pct(&p.bounded_penetration_le_2x_indirect),
             q(&p.penetration_ratio_bounded_indirect, |q| q.median, 2),
             q(&p.penetration_ratio_bounded_indirect, |q| q.p95, 2),
+        );
+        let _ = writeln!(
+            s,
+            "  bounded smooth and penetration ≤ 2 × indirect's: {}   penetration ≤ 2 × where indirect is passive: {}",
+            pct(&p.bounded_smooth_and_penetration),
+            pct(&p.bounded_penetration_where_indirect_passive),
         );
         let _ = writeln!(
             s,

@@ -11,7 +11,8 @@
 //!
 //! Paired comparisons use the same member on both sides:
 //! - `bounded` separations (deeper than 0.1 mm, and all) not more than `basic`'s;
-//! - `bounded` mean penetration at most twice the paper's `indirect`'s;
+//! - `bounded` mean penetration at most twice the paper's `indirect`'s (on all members,
+//!   on those where `indirect` is itself passive, and together with smoothness);
 //! - claim (3) of the paper, "indirect control lowers the tangential hand force", at equal
 //!   γ and equal normal push: per member, over the γ bins both runs visited for at least
 //!   [`MIN_BIN_TICKS`] ticks, the tangential hand force per newton of normal push
@@ -178,6 +179,10 @@ pub struct GroupSummary {
     pub bound_violation_ticks: u64,
     /// ΔE_nd used, J.
     pub delta_e_nd_j: Option<Quantiles>,
+    /// How much of the passivity criterion's allowance a run used:
+    /// `max(0, −min E_n) / (|ΔE_nd| · ticks)` (0: E_n never below zero; above 1: not
+    /// passive).
+    pub allowance_used: Option<Quantiles>,
 }
 
 fn ok(v: &RunVerdict) -> bool {
@@ -215,6 +220,10 @@ impl GroupSummary {
             runs_with_bound_violations: good.iter().filter(|v| v.bound_violations > 0).count(),
             bound_violation_ticks: good.iter().map(|v| v.bound_violations).sum(),
             delta_e_nd_j: quantiles(good.iter().map(|v| v.delta_e_nd)),
+            allowance_used: quantiles(
+                good.iter()
+                    .map(|v| (-v.min_energy_n).max(0.0) / (v.delta_e_nd.abs() * v.ticks as f64)),
+            ),
         }
     }
 }
@@ -232,6 +241,13 @@ pub struct Paired {
     pub bounded_penetration_le_2x_indirect: Share,
     /// `bounded`'s mean penetration / `indirect`'s.
     pub penetration_ratio_bounded_indirect: Option<Quantiles>,
+    /// `bounded` smooth *and* its mean penetration ≤ 2 × `indirect`'s: both targets on
+    /// the same member.
+    pub bounded_smooth_and_penetration: Share,
+    /// `bounded`'s mean penetration ≤ 2 × `indirect`'s on the members where `indirect`
+    /// is itself passive (where the paper's controller keeps the wall without energy the
+    /// wall never stored).
+    pub bounded_penetration_where_indirect_passive: Share,
     /// The paper's claim (3), per hand model and overall.
     pub claim3: Vec<Claim3>,
 }
@@ -310,9 +326,15 @@ impl Report {
                     .collect()
             };
             let bb = pairs("bounded", "basic");
-            let bi: Vec<(f64, f64)> = pairs("bounded", "indirect")
+            let bi_runs: Vec<(&RunVerdict, &RunVerdict, f64, f64)> = pairs("bounded", "indirect")
                 .iter()
-                .filter_map(|(b, i)| Some((b.mean_penetration_m?, i.mean_penetration_m?)))
+                .filter_map(|(b, i)| Some((*b, *i, b.mean_penetration_m?, i.mean_penetration_m?)))
+                .collect();
+            let bi: Vec<(f64, f64)> = bi_runs.iter().map(|(_, _, b, i)| (*b, *i)).collect();
+            let indirect_passive: Vec<(f64, f64)> = bi_runs
+                .iter()
+                .filter(|(_, i, _, _)| i.passive)
+                .map(|(_, _, b, i)| (*b, *i))
                 .collect();
             let mut claim3 = Vec::new();
             for c in ["indirect", "bounded"] {
@@ -348,6 +370,13 @@ impl Report {
                 bounded_penetration_le_2x_indirect: Share::of(&bi, |(b, i)| *b <= 2.0 * *i),
                 penetration_ratio_bounded_indirect: quantiles(
                     bi.iter().filter(|(_, i)| *i > 0.0).map(|(b, i)| b / i),
+                ),
+                bounded_smooth_and_penetration: Share::of(&bi_runs, |(v, _, b, i)| {
+                    v.smooth && *b <= 2.0 * *i
+                }),
+                bounded_penetration_where_indirect_passive: Share::of(
+                    &indirect_passive,
+                    |(b, i)| *b <= 2.0 * *i,
                 ),
                 claim3,
             });
