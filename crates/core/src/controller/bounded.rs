@@ -334,7 +334,14 @@ pub fn bounded_alpha(i: &BoundedInput) -> BoundedAlpha {
     let (l, h) = next_normal_step(i.normal_per_rad, lo, hi);
     let rem = box_remainder(i.link_angles, i.link_lengths, lo, hi);
     // a non-finite remainder: no bound at all
-    let step = (if rem.is_finite() { l - rem.max(0.0) } else { Real::NEG_INFINITY }, h);
+    let step = (
+        if rem.is_finite() {
+            l - rem.max(0.0)
+        } else {
+            Real::NEG_INFINITY
+        },
+        h,
+    );
     let eq16 = super::indirect_alpha(true, i.p, i.delta_e_nd);
     let saturation = saturation_alpha(i.tau_vec, i.torque_limit);
     let cap = if last_normal_step(i.normal_per_rad, i.shaft_step) > 0.0 {
@@ -384,10 +391,19 @@ mod tests {
         assert_eq!(saturation_alpha(Vec2::ZERO, Vec2::splat(0.5)), 1.0);
         assert_eq!(saturation_alpha(Vec2::new(1.0, 0.0), Vec2::ZERO), 0.0);
         assert_eq!(saturation_alpha(Vec2::new(Real::NAN, 0.0), Vec2::ONE), 0.0);
-        assert_eq!(saturation_alpha(Vec2::new(0.0, 1.0), Vec2::new(0.5, 0.0)), 0.0);
+        assert_eq!(
+            saturation_alpha(Vec2::new(0.0, 1.0), Vec2::new(0.5, 0.0)),
+            0.0
+        );
         // the shaft with the larger |τ| / limit binds, whichever is larger in |τ|
-        assert_eq!(saturation_alpha(Vec2::new(4.0, 1.0), Vec2::new(8.0, 0.25)), 0.25);
-        assert_eq!(saturation_alpha(Vec2::new(4.0, 1.0), Vec2::new(2.0, 0.8)), 0.5);
+        assert_eq!(
+            saturation_alpha(Vec2::new(4.0, 1.0), Vec2::new(8.0, 0.25)),
+            0.25
+        );
+        assert_eq!(
+            saturation_alpha(Vec2::new(4.0, 1.0), Vec2::new(2.0, 0.8)),
+            0.5
+        );
     }
 
     /// The one-division gain agrees with the per-shaft minimum it replaces.
@@ -408,7 +424,10 @@ mod tests {
                 }
             }
             let got = saturation_alpha(tau, lim);
-            assert!((got - want).abs() <= 1e-6 * want.max(1e-6), "{tau} {lim}: {got} vs {want}");
+            assert!(
+                (got - want).abs() <= 1e-6 * want.max(1e-6),
+                "{tau} {lim}: {got} vs {want}"
+            );
         }
     }
 
@@ -474,9 +493,21 @@ mod tests {
             }
         }
         for (q, lo, hi) in [
-            (Vec2::new(10.4, -1.3), Vec2::new(-0.02, 0.0), Vec2::new(0.0, 0.03)),
-            (Vec2::new(0.3, 0.2), Vec2::new(-0.05, -0.01), Vec2::new(0.01, 0.04)),
-            (Vec2::new(1.0, 2.0), Vec2::new(0.0, -0.02), Vec2::new(0.02, 0.0)),
+            (
+                Vec2::new(10.4, -1.3),
+                Vec2::new(-0.02, 0.0),
+                Vec2::new(0.0, 0.03),
+            ),
+            (
+                Vec2::new(0.3, 0.2),
+                Vec2::new(-0.05, -0.01),
+                Vec2::new(0.01, 0.04),
+            ),
+            (
+                Vec2::new(1.0, 2.0),
+                Vec2::new(0.0, -0.02),
+                Vec2::new(0.02, 0.0),
+            ),
         ] {
             check(CoupledTendon::PAPER, q, lo, hi);
             check(TwoLink::new(0.15, 0.12), q, lo, hi);

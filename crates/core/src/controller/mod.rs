@@ -41,8 +41,8 @@ pub mod indirect;
 pub use bounded::{bounded_alpha, BoundedAlpha, BoundedInput};
 pub use builder::ControllerConfigBuilder;
 pub use budget::Budget;
-pub use hold::Hold;
 pub use direct::direct_alpha;
+pub use hold::Hold;
 pub use indirect::indirect_alpha;
 
 use crate::device::{BrakeCommand, Sensors};
