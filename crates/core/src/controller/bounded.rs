@@ -317,8 +317,6 @@ pub fn last_normal_step(normal_per_rad: Vec2, shaft_step: Vec2) -> Real {
 /// The bounded gain `α = min(α₁₆, cap, α_res)` (1 out of contact), with the cap 1 after an
 /// inward tick and `α_sat` otherwise (see the module doc).
 ///
-/// The reservoir gain is only divided out when it binds: `min(α₁₆, cap) · W ≤ B` is
-/// checked first (the same inequality the guarantee needs).
 #[inline]
 pub fn bounded_alpha(i: &BoundedInput) -> BoundedAlpha {
     if !i.in_contact {
@@ -351,16 +349,14 @@ pub fn bounded_alpha(i: &BoundedInput) -> BoundedAlpha {
     };
     let wanted = eq16.min(cap);
     let loss = worst_loss(i.f_vec_n, step);
-    let budget = i.budget;
+    // branch-free: whether the reservoir binds depends on the data tick by tick, and a
+    // mispredicted branch costs more than the division (`B / 0 = ∞` when nothing can be
+    // lost; the `max` keeps a NaN out)
+    let reservoir = (i.budget.max(0.0) / loss).max(0.0);
+    let valid = i.has_history && i.budget.is_finite() && loss.is_finite();
     // no previous reading, no bound on the next step: no budget either
-    let (a, bound) = if !i.has_history || !budget.is_finite() || !loss.is_finite() {
-        (0.0, true)
-    } else if wanted * loss <= budget {
-        (wanted, false)
-    } else {
-        // loss > budget / wanted ≥ 0 here, so loss > 0
-        (budget.max(0.0) / loss, true)
-    };
+    let a = if valid { wanted.min(reservoir) } else { 0.0 };
+    let bound = !(a >= wanted);
     BoundedAlpha {
         alpha: if a.is_finite() {
             a.clamp(0.0, 1.0)
