@@ -713,3 +713,66 @@ proptest! {
         prop_assert!(k.inverse(far, elbow).is_none());
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(300))]
+
+    /// The bounded controller's budget (controller::budget): for any sequence of bookings
+    /// that never lose more than the tick's budget, the floor never rises, the allowance
+    /// stays in [|ΔE_nd|, C], and `E_n(k) ≥ −k |ΔE_nd|` on every tick; any NaN in between
+    /// books nothing.
+    #[test]
+    fn budget_floor_falls_at_most_one_allowance_per_tick(
+        de in -1.0e-3f32..-1.0e-9,
+        steps in proptest::collection::vec((-1.0f32..1.0, 0u8..20), 1..3000),
+    ) {
+        use hapbrake_core::controller::budget::{Budget, SAVED_TICKS};
+        let mut b = Budget::new(de);
+        let rate = de.abs();
+        let mut e = 0.0f32;
+        let mut floor = 0.0f32;
+        for (k, (f, nan)) in steps.into_iter().enumerate() {
+            let budget = if nan == 0 { b.update(f32::NAN) } else { b.update(e) };
+            if nan == 0 {
+                prop_assert_eq!(budget, 0.0);
+                continue;
+            }
+            prop_assert!(budget >= 0.0 && budget.is_finite());
+            prop_assert!(b.floor() <= floor && b.floor() <= e.max(0.0));
+            floor = b.floor();
+            prop_assert!(b.allowance() >= rate * (1.0 - 1e-5) && b.allowance() <= SAVED_TICKS * rate * (1.0 + 1e-5));
+            // f32 rounding of the running energy
+            let tol = 1.0e-5 * e.abs() + 1.0e-4 * rate;
+            prop_assert!(e >= -rate * k as f32 - tol, "tick {}: E_n {} below −k|ΔE_nd|", k, e);
+            // the next booking loses at most the budget (f < 0) or gains up to it
+            e += f * budget;
+        }
+    }
+
+    /// The holding limit (controller::hold): the gain stays in [h_min, 1] for any depths,
+    /// rises on every tick deeper than the release depth, falls on every tick shallower,
+    /// and ignores non-finite positions.
+    #[test]
+    fn hold_gain_stays_in_range_and_follows_the_depth(
+        depths in proptest::collection::vec(prop_oneof![4 => -1.0e-3f32..1.0e-3, 1 => any_f32()], 1..400),
+    ) {
+        use hapbrake_core::controller::hold::{Hold, HOLD_MIN, RELEASE_DEPTH_M};
+        use hapbrake_core::Contact;
+        let mut h = Hold::new();
+        h.sample(&Contact { penetration: 0.0, normal: Vec2::Y, in_contact: true, ..Contact::default() }, Vec2::ZERO);
+        for d in depths {
+            let before = h.gain();
+            let g = h.update(Vec2::new(0.0, d));
+            prop_assert!((HOLD_MIN..=1.0).contains(&g), "{}", g);
+            if !d.is_finite() {
+                prop_assert_eq!(g, before);
+            } else if d > RELEASE_DEPTH_M * 1.001 {
+                prop_assert!(g >= before);
+                prop_assert!(g > before || before == 1.0);
+            } else if d < RELEASE_DEPTH_M * 0.999 {
+                prop_assert!(g <= before);
+                prop_assert!(g < before || before == HOLD_MIN);
+            }
+        }
+    }
+}
