@@ -63,7 +63,7 @@
 //! w ticks the floor falls by at most `C + w |ΔE_nd|` (C the saved cap, 1000 ticks'
 //! allowance). The reservoir is the booked energy itself: it carries across VE samples and
 //! contacts. Two budgets that looked natural lose the wall (docs/robustness.md has the
-//! numbers): `E_n + |ΔE_nd|` (`E_n ≥ −|ΔE_nd|` for ever) deadlocks — once E_n reached
+//! numbers, the first in the first round's version of that file): `E_n + |ΔE_nd|` (`E_n ≥ −|ΔE_nd|` for ever) deadlocks — once E_n reached
 //! −|ΔE_nd| the budget is zero, α = 0, nothing is booked and nothing refills; and the
 //! first version's `max(E_n, 0) + |ΔE_nd|` throws away every tick's unused allowance, so a
 //! contact starts reservoir-limited and a deficit blocks the wall until it is repaid.
@@ -127,10 +127,12 @@
 //! only do better with an acceleration bound much tighter than one count per tick², which
 //! is physical for coarse encoders (the true per-tick velocity change was below 0.5 counts
 //! on a 8192-count member) but not for fine ones: locking one brake jerks the other shaft
-//! by up to 7 counts per tick² on a 65536-count member (docs/robustness.md). Shrinking the
+//! by several counts per tick² on fine encoders (a design-time measurement). Shrinking the
 //! slack to one count or half a count on every member — an upper bound on what such an
 //! observer could gain, with the violations it would cause — made the penetration worse
-//! (the debts after violations block the wall), so the interval is as it was.
+//! (the debts after violations block the wall; docs/robustness.md: with one count the
+//! interval was left in 56 of 200 runs at 100 Hz and the penetration share fell from 77 %
+//! to 73.5 %), so the interval is as it was.
 //!
 //! ## What it costs the wall
 //!
@@ -140,7 +142,7 @@
 //! quantised normal steps of the two shafts alternate in sign (+2 counts of one, −1 of the
 //! other) so that the reservoir, staked after each inward tick, is lost on the next one.
 //! Two designs that looked natural lose the wall and are why the gain is as it is
-//! (docs/robustness.md has the numbers):
+//! (the first round's docs/robustness.md, in that file's history, has the numbers):
 //!
 //! - booking only the displayed force on every tick (cap `α_sat` always) keeps the
 //!   reservoir at the scale of `force × depth`, micro- to millijoules, and the reservoir

@@ -55,9 +55,10 @@
 //! `C` = [`SAVED_TICKS`] = 1000 ticks of allowance (1 s at 1 kHz; 10⁻³ J on the paper's
 //! device with `auto`): enough for five saturated first-contact ticks on the paper's
 //! device (2·10⁻⁴ J each, above), and a bound of one second's allowance on any burst below
-//! the floor. On the population of docs/robustness.md the results are flat between 300
-//! and 3000 ticks and worse at 100; no cap at all would let a long free-space approach
-//! save an unbounded amount.
+//! the floor. On the population of docs/robustness.md (100 Hz) the smooth share is flat
+//! between 100 and 10 000 ticks (84–84.5 %) and the penetration share 72 / 77 / 78 % at
+//! 100 / 1000 / 10 000 ticks, against 57.5 % with nothing saved (1 tick); no cap at all
+//! would let a long free-space approach save an unbounded amount.
 //!
 //! Panic contract: total; a non-finite budget is reported as zero.
 

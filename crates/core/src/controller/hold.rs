@@ -12,9 +12,10 @@
 //! with its lag τ_b (1–10 ms in the population): from a saturated command down to the
 //! hand's reaction torque takes `τ_b ln(C_sat / τ_reaction)`, one to four time constants,
 //! while the handle rides on outward, and once released its outward momentum carries it
-//! past the surface. With τ_b = 0.5 ms on every member the first version of the bounded
-//! controller was smooth on 92 % of the population instead of 70 % (docs/robustness.md):
-//! the lag, not the α law, is what separates.
+//! past the surface. With τ_b = 0.5 ms on every member every controller separates far
+//! less (docs/robustness.md, 100 Hz: basic smooth on 57.5 % of the population instead of
+//! 30 %, the paper's indirect on 73.5 % instead of 51 %): the lag, not the α law, is what
+//! separates.
 //!
 //! No command can make a brake release faster. What the controller can do is to start
 //! releasing before the handle reaches the surface, and not keep more capacity engaged
@@ -53,10 +54,13 @@
 //! The handle hovers about `d_r` behind the surface instead of at the surface: 0.1 mm of
 //! penetration, which the population's penetration target (at most twice the paper's
 //! indirect controller's, whose median is 0.25 mm at 100 Hz) leaves room for. `d_r`, the
-//! gain and `h_min` were chosen by a sweep on the seed-1 population of
+//! gain and `h_min` were chosen by a design-time sweep on the seed-1 population of
 //! docs/robustness.md (0.05–0.3 mm; the law without clamping, a ramp `h = d̂/d_r`, a
-//! switch at `d_r`; all in its table of variants) and then checked on a second population
-//! (seed 2) that played no part in the choice.
+//! switch at `d_r`) on intermediate versions of the controller, and then checked on a
+//! second population (seed 2) that played no part in the choice. docs/robustness.md's
+//! table of variants re-measures, on the final controller, `d_r` = 0.05 and 0.2 mm (the
+//! smooth and penetration shares trade one for one) and no holding limit at all (smooth
+//! on 57.5 % of the members at 100 Hz instead of 84 %).
 //!
 //! Panic contract: total; a non-finite estimate leaves `h` unchanged.
 
