@@ -217,7 +217,7 @@ pub struct BoundedAlpha {
 /// `min_i limit_i / |τ_i|` over the shafts with a non-zero torque, capped at 1: the
 /// largest α for which `α τ` is within the torque limit (dimensionless). One division:
 /// the binding shaft is found by comparing `|τ_i| limit_j` without dividing.
-#[inline]
+#[inline(always)]
 pub fn saturation_alpha(tau: Vec2, limit: Vec2) -> Real {
     if !tau.is_finite() {
         return 0.0;
@@ -319,7 +319,7 @@ pub fn last_normal_step(normal_per_rad: Vec2, shaft_step: Vec2) -> Real {
 /// The bounded gain `α = min(α₁₆, cap, α_res)` (1 out of contact), with the cap 1 after an
 /// inward tick and `α_sat` otherwise (see the module doc).
 ///
-#[inline]
+#[inline(always)]
 pub fn bounded_alpha(i: &BoundedInput) -> BoundedAlpha {
     if !i.in_contact {
         return BoundedAlpha {
