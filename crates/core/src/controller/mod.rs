@@ -31,16 +31,16 @@
 //! Panic contract: `new` validates, `step` is total over all sensor values.
 
 pub mod bounded;
-pub mod builder;
 pub mod budget;
+pub mod builder;
 pub mod delta_e_nd;
 pub mod direct;
 pub mod hold;
 pub mod indirect;
 
 pub use bounded::{bounded_alpha, BoundedAlpha, BoundedInput};
-pub use builder::ControllerConfigBuilder;
 pub use budget::Budget;
+pub use builder::ControllerConfigBuilder;
 pub use direct::direct_alpha;
 pub use hold::Hold;
 pub use indirect::indirect_alpha;
