@@ -329,7 +329,9 @@ impl<K: Kinematics, E: Environment> Controller<K, E> {
     /// shaft angles (the next tick has no velocity estimate, integrates no displacement and
     /// has no shaft step for the bounded controller, as on the first tick of a run), and
     /// sample the virtual environment afresh on the next tick (the held sample is as old as
-    /// the stall). The caller releases the brakes for the tick it resynchronises on.
+    /// the stall). The caller releases the brakes for the tick it resynchronises on. The
+    /// bounded controller's budget and holding gain are kept: they follow E_n, which is
+    /// kept, and its guarantee counts the ticks the controller stepped.
     ///
     /// ```
     /// use hapbrake_core::{Controller, ControllerConfig, CoupledTendon, PlaneWall, Sensors, Vec2};
