@@ -630,9 +630,9 @@ proptest! {
             prop_assert!(en >= prev_en - prev_budget - tol, "tick {k}: E_n {en} after {prev_en} (budget {prev_budget})");
             prop_assert!(en >= -rate * k as f32 - tol, "tick {k}: E_n {en} below −k|ΔE_nd|");
             prop_assert!((0.0..=1.0).contains(&o.alpha));
-            prop_assert!((hapbrake_core::controller::hold::HOLD_MIN..=1.0).contains(&o.hold));
+            prop_assert!((hapbrake_core::controller::hold::HOLD_MIN..=1.0).contains(&c.hold().gain()));
             prev_en = en;
-            prev_budget = o.budget;
+            prev_budget = c.budget().available(en);
         }
     }
 }
@@ -667,8 +667,10 @@ proptest! {
             let (tx, ty) = (x.command.torque.abs(), y.command.torque.abs());
             prop_assert!(ty.x <= tx.x * (1.0 + 1e-5) + 1e-9 && ty.y <= tx.y * (1.0 + 1e-5) + 1e-9, "{ty} > {tx}");
             contact += u32::from(x.contact.in_contact);
-            prop_assert!(y.hold > 0.0 && y.hold <= 1.0);
-            let ty = ty / y.hold;
+            // the holding gain of this step (kept out of contact, where the torque is 0)
+            let h = bnd.hold().gain();
+            prop_assert!(h > 0.0 && h <= 1.0);
+            let ty = ty / h;
             if (tx - ty).max_element() <= 1e-5 * tx.max_element().max(1e-6) {
                 same += 1;
             }
@@ -731,6 +733,11 @@ proptest! {
         let rate = de.abs();
         let mut e = 0.0f32;
         let mut floor = 0.0f32;
+        // the test's own f32 bookings `e += f·budget` round by up to ε (|e| + |f·budget|)
+        // each: a booking that spends the whole budget can overspend by that much. The
+        // floor keeps every overspend (`total`); the allowance only until it is refilled
+        // to |ΔE_nd| (`recent`)
+        let (mut total, mut recent) = (0.0f32, 0.0f32);
         for (k, (f, nan)) in steps.into_iter().enumerate() {
             let budget = if nan == 0 { b.update(f32::NAN) } else { b.update(e) };
             if nan == 0 {
@@ -740,12 +747,21 @@ proptest! {
             prop_assert!(budget >= 0.0 && budget.is_finite());
             prop_assert!(b.floor() <= floor && b.floor() <= e.max(0.0));
             floor = b.floor();
-            prop_assert!(b.allowance() >= rate * (1.0 - 1e-5) && b.allowance() <= SAVED_TICKS * rate * (1.0 + 1e-5));
+            prop_assert!(
+                b.allowance() >= rate * (1.0 - 1e-5) - recent && b.allowance() <= SAVED_TICKS * rate * (1.0 + 1e-5),
+                "tick {}: allowance {} (rate {}, rounding {})", k, b.allowance(), rate, recent
+            );
+            if b.allowance() >= rate * (1.0 - 1e-5) {
+                recent = 0.0;
+            }
             // f32 rounding of the running energy
-            let tol = 1.0e-5 * e.abs() + 1.0e-4 * rate;
+            let tol = 1.0e-5 * e.abs() + 1.0e-4 * rate + total;
             prop_assert!(e >= -rate * k as f32 - tol, "tick {}: E_n {} below −k|ΔE_nd|", k, e);
             // the next booking loses at most the budget (f < 0) or gains up to it
             e += f * budget;
+            let err = 2.0 * f32::EPSILON * (e.abs() + (f * budget).abs());
+            total += err;
+            recent += err;
         }
     }
 

@@ -216,17 +216,11 @@ pub struct TickOutput {
     pub tau_vec: Vec2,
     /// τ'_vec = α τ_vec before the limit, N·m.
     pub tau_alpha: Vec2,
-    /// The commanded torques after the limit (and, for bounded, the holding gain), N·m
-    /// (equal to `command.torque`).
+    /// The commanded torques after the limit (and, for bounded, the holding gain of
+    /// [`Controller::hold`]), N·m (equal to `command.torque`).
     pub tau_cmd: Vec2,
     /// The gain α applied this tick.
     pub alpha: Real,
-    /// Bounded controller: the holding gain `h` that scaled the limited torque
-    /// ([`hold`]); 1 for the other controllers and out of contact.
-    pub hold: Real,
-    /// Bounded controller: the budget `B(k)` the reservoir gain was computed from
-    /// ([`budget`]), J; 0 for the other controllers.
-    pub budget: Real,
     /// Bounded controller: the largest outward normal displacement over the next tick that
     /// its guarantee assumes, `max(0, −ξ_lo)`, m (0 for the other controllers). The
     /// simulator compares it with what happens to count violations of the assumption.
@@ -305,6 +299,20 @@ impl<K: Kinematics, E: Environment> Controller<K, E> {
         &self.env
     }
 
+    /// The bounded controller's budget ([`budget`]) after the last step:
+    /// `budget().available(out.energy_n)` with that step's `out` is the budget `B(k)` (J)
+    /// its reservoir gain was computed from. Untouched by the other controllers.
+    pub fn budget(&self) -> &Budget {
+        &self.budget
+    }
+
+    /// The bounded controller's holding limit ([`hold`]): `hold().gain()` is the holding
+    /// gain `h` that scaled the limited torque of the last step in contact (the gain is
+    /// kept out of contact). Untouched by the other controllers.
+    pub fn hold(&self) -> &Hold {
+        &self.hold
+    }
+
     /// Switch controller kind (e.g. to compare controllers on one run).
     pub fn set_kind(&mut self, kind: ControllerKind) {
         self.cfg.kind = kind;
@@ -360,7 +368,6 @@ impl<K: Kinematics, E: Environment> Controller<K, E> {
         let mut out = TickOutput {
             tick: k,
             alpha: 1.0,
-            hold: 1.0,
             command: BrakeCommand::RELEASE,
             ..TickOutput::default()
         };
@@ -389,10 +396,13 @@ impl<K: Kinematics, E: Environment> Controller<K, E> {
         out.energy = self.observer.energy();
         out.energy_n = self.observer.energy_n();
         let bounded = self.cfg.kind == ControllerKind::Bounded;
-        if bounded {
-            // book E_n(k) before anything can return: every tick's loss is accounted
-            out.budget = self.budget.update(out.energy_n);
-        }
+        // book E_n(k) before anything can return: every tick's loss is accounted (not in
+        // the tick's output, which the real-time log keeps 65 536 of: `budget()` has it)
+        let budget = if bounded {
+            self.budget.update(out.energy_n)
+        } else {
+            0.0
+        };
         // 2. the virtual environment at its own rate, held in between
         if self.ve_countdown == 0 {
             self.held = self.env.evaluate(x, v);
@@ -445,7 +455,7 @@ impl<K: Kinematics, E: Environment> Controller<K, E> {
                     in_contact: self.held.in_contact,
                     p,
                     delta_e_nd: self.cfg.delta_e_nd,
-                    budget: out.budget,
+                    budget,
                     f_vec_n: f_vec.dot(n),
                     normal_per_rad,
                     shaft_step,
@@ -473,8 +483,7 @@ impl<K: Kinematics, E: Environment> Controller<K, E> {
             None => saturate(out.tau_alpha, self.cfg.torque_limit),
         };
         if bounded && self.held.in_contact {
-            out.hold = self.hold.update(x);
-            out.tau_cmd *= out.hold;
+            out.tau_cmd *= self.hold.update(x);
         }
         out.command = BrakeCommand::new(out.tau_cmd);
         self.observer.apply(out.f_vec, n);
