@@ -573,11 +573,12 @@ fn wall_through(kin: &AnyKinematics, q0: Vec2, angle: f32, k: f32) -> PlaneWall 
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(300))]
 
-    /// The bounded controller's guarantee (controller::bounded): on count sequences that
-    /// satisfy its assumptions — encoder readings, each shaft's count step changing by at
-    /// most two counts from tick to tick (A1, A2) — the normal energy never falls below
-    /// zero by more than |ΔE_nd| per tick: `E_n(k+1) ≥ min(E_n(k), 0) − |ΔE_nd|`, hence
-    /// `E_n ≥ −|ΔE_nd|·k`; for random devices, encoders, walls, VE rates, limits and ΔE_nd.
+    /// The bounded controller's guarantee (controller::bounded, controller::budget): on
+    /// count sequences that satisfy its assumptions — encoder readings, each shaft's count
+    /// step changing by at most two counts from tick to tick (A1, A2) — no tick loses more
+    /// than its budget, `E_n(k+1) ≥ E_n(k) − B(k)`, and the normal energy never falls
+    /// below zero by more than |ΔE_nd| per tick, `E_n(k) ≥ −k |ΔE_nd|` on every tick; for
+    /// random devices, encoders, walls, VE rates, limits and ΔE_nd.
     #[test]
     fn bounded_keeps_the_normal_energy(
         kin in kin(),
@@ -611,8 +612,8 @@ proptest! {
         let mut c = Controller::new(kin, wall, cfg).unwrap();
         let (mut n1, mut n2) = (0i64, 0i64);
         let (mut u1, mut u2) = (start.0, start.1);
-        let mut prev_en = 0.0f32;
-        let budget = de.abs();
+        let (mut prev_en, mut prev_budget) = (0.0f32, 0.0f32);
+        let rate = de.abs();
         for (k, (a1, a2)) in accel.into_iter().enumerate() {
             // the count steps change by at most two counts per tick (A1 + A2), and stay
             // small (A4)
@@ -624,13 +625,14 @@ proptest! {
             let o = c.step(&Sensors { q, qdot: Vec2::new(u1 as f32, u2 as f32) * r * 1000.0, ..Default::default() });
             prop_assume!(o.fault.is_none());
             let en = o.energy_n;
-            let floor = prev_en.min(0.0) - budget;
             // f32 rounding of the booked increments
-            let tol = 1.0e-5 * (prev_en.abs() + en.abs()) + 1.0e-3 * budget;
-            prop_assert!(en >= floor - tol, "tick {k}: E_n {en} after {prev_en} (floor {floor})");
-            prop_assert!(en >= -budget * (k as f32 + 1.0) - tol);
+            let tol = 1.0e-5 * (prev_en.abs() + en.abs()) + 1.0e-3 * rate;
+            prop_assert!(en >= prev_en - prev_budget - tol, "tick {k}: E_n {en} after {prev_en} (budget {prev_budget})");
+            prop_assert!(en >= -rate * k as f32 - tol, "tick {k}: E_n {en} below −k|ΔE_nd|");
             prop_assert!((0.0..=1.0).contains(&o.alpha));
+            prop_assert!((hapbrake_core::controller::hold::HOLD_MIN..=1.0).contains(&c.hold().gain()));
             prev_en = en;
+            prev_budget = c.budget().available(en);
         }
     }
 }
@@ -638,9 +640,10 @@ proptest! {
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(300))]
 
-    /// The bounded controller never commands more than eq. 16 (α = min(α₁₆, cap, α_res)
-    /// and the torque limit is monotone), and commands exactly eq. 16's torque on most
-    /// ticks of a deep compression followed by wandering (where its reservoir is ample).
+    /// The bounded controller never commands more than eq. 16 (α = min(α₁₆, cap, α_res),
+    /// the torque limit is monotone and the holding gain is at most 1), and before the
+    /// holding gain commands exactly eq. 16's torque on most ticks of a deep compression
+    /// followed by wandering (where its reservoir is ample).
     #[test]
     fn bounded_never_exceeds_eq16(
         steps in proptest::collection::vec((-3i32..=0, 0i32..=4), 40..300),
@@ -664,6 +667,10 @@ proptest! {
             let (tx, ty) = (x.command.torque.abs(), y.command.torque.abs());
             prop_assert!(ty.x <= tx.x * (1.0 + 1e-5) + 1e-9 && ty.y <= tx.y * (1.0 + 1e-5) + 1e-9, "{ty} > {tx}");
             contact += u32::from(x.contact.in_contact);
+            // the holding gain of this step (kept out of contact, where the torque is 0)
+            let h = bnd.hold().gain();
+            prop_assert!(h > 0.0 && h <= 1.0);
+            let ty = ty / h;
             if (tx - ty).max_element() <= 1e-5 * tx.max_element().max(1e-6) {
                 same += 1;
             }
@@ -706,5 +713,82 @@ proptest! {
         // beyond reach there is none
         let far = x.normalize_or(Vec2::X) * (l1 + l2) * 1.01;
         prop_assert!(k.inverse(far, elbow).is_none());
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(300))]
+
+    /// The bounded controller's budget (controller::budget): for any sequence of bookings
+    /// that never lose more than the tick's budget, the floor never rises, the allowance
+    /// stays in [|ΔE_nd|, C], and `E_n(k) ≥ −k |ΔE_nd|` on every tick; any NaN in between
+    /// books nothing.
+    #[test]
+    fn budget_floor_falls_at_most_one_allowance_per_tick(
+        de in -1.0e-3f32..-1.0e-9,
+        steps in proptest::collection::vec((-1.0f32..1.0, 0u8..20), 1..3000),
+    ) {
+        use hapbrake_core::controller::budget::{Budget, SAVED_TICKS};
+        let mut b = Budget::new(de);
+        let rate = de.abs();
+        let mut e = 0.0f32;
+        let mut floor = 0.0f32;
+        // the test's own f32 bookings `e += f·budget` round by up to ε (|e| + |f·budget|)
+        // each: a booking that spends the whole budget can overspend by that much. The
+        // floor keeps every overspend (`total`); the allowance only until it is refilled
+        // to |ΔE_nd| (`recent`)
+        let (mut total, mut recent) = (0.0f32, 0.0f32);
+        for (k, (f, nan)) in steps.into_iter().enumerate() {
+            let budget = if nan == 0 { b.update(f32::NAN) } else { b.update(e) };
+            if nan == 0 {
+                prop_assert_eq!(budget, 0.0);
+                continue;
+            }
+            prop_assert!(budget >= 0.0 && budget.is_finite());
+            prop_assert!(b.floor() <= floor && b.floor() <= e.max(0.0));
+            floor = b.floor();
+            prop_assert!(
+                b.allowance() >= rate * (1.0 - 1e-5) - recent && b.allowance() <= SAVED_TICKS * rate * (1.0 + 1e-5),
+                "tick {}: allowance {} (rate {}, rounding {})", k, b.allowance(), rate, recent
+            );
+            if b.allowance() >= rate * (1.0 - 1e-5) {
+                recent = 0.0;
+            }
+            // f32 rounding of the running energy
+            let tol = 1.0e-5 * e.abs() + 1.0e-4 * rate + total;
+            prop_assert!(e >= -rate * k as f32 - tol, "tick {}: E_n {} below −k|ΔE_nd|", k, e);
+            // the next booking loses at most the budget (f < 0) or gains up to it
+            e += f * budget;
+            let err = 2.0 * f32::EPSILON * (e.abs() + (f * budget).abs());
+            total += err;
+            recent += err;
+        }
+    }
+
+    /// The holding limit (controller::hold): the gain stays in [h_min, 1] for any depths,
+    /// rises on every tick deeper than the release depth, falls on every tick shallower,
+    /// and ignores non-finite positions.
+    #[test]
+    fn hold_gain_stays_in_range_and_follows_the_depth(
+        depths in proptest::collection::vec(prop_oneof![4 => -1.0e-3f32..1.0e-3, 1 => any_f32()], 1..400),
+    ) {
+        use hapbrake_core::controller::hold::{Hold, HOLD_MIN, RELEASE_DEPTH_M};
+        use hapbrake_core::Contact;
+        let mut h = Hold::new();
+        h.sample(&Contact { penetration: 0.0, normal: Vec2::Y, in_contact: true, ..Contact::default() }, Vec2::ZERO);
+        for d in depths {
+            let before = h.gain();
+            let g = h.update(Vec2::new(0.0, d));
+            prop_assert!((HOLD_MIN..=1.0).contains(&g), "{}", g);
+            if !d.is_finite() {
+                prop_assert_eq!(g, before);
+            } else if d > RELEASE_DEPTH_M * 1.001 {
+                prop_assert!(g >= before);
+                prop_assert!(g > before || before == 1.0);
+            } else if d < RELEASE_DEPTH_M * 0.999 {
+                prop_assert!(g <= before);
+                prop_assert!(g < before || before == HOLD_MIN);
+            }
+        }
     }
 }

@@ -1,6 +1,11 @@
-//! The `bounded` controller: eq. 16 where eq. 16 works, and a bound on every tick that
-//! keeps the observed normal energy from falling below −|ΔE_nd| — including the first
-//! tick of a pullback, which eq. 16 cannot see.
+//! The `bounded` controller: eq. 16 where eq. 16 works, a bound on every tick that keeps
+//! the observed normal energy from falling by more than |ΔE_nd| per tick — including the
+//! first tick of a pullback, which eq. 16 cannot see — and a holding limit that releases
+//! the brake before the handle reaches the surface.
+//!
+//! Three files: this one (the gain α and the interval of the next tick's motion),
+//! [`super::budget`] (what the reservoir may spend: a floor and a saved allowance) and
+//! [`super::hold`] (the holding limit on the torque).
 //!
 //! ## What goes wrong with eq. 16 alone
 //!
@@ -32,31 +37,36 @@
 //!    way in refills the reservoir, as in the paper. After an outward tick or none (a
 //!    pullback may be under way or about to start) the cap is `α_sat`: the reservoir is
 //!    not staked on force the brakes cannot display.
-//! 3. **the reservoir**, `α_res = B(k) / W(k)` with the budget
-//!    `B(k) = max(E_n(k), 0) + |ΔE_nd|` and `W(k) ≥ 0` the largest normal energy the
-//!    unscaled force could lose over the coming tick:
+//! 3. **the reservoir**, `α_res = B(k) / W(k)` with the budget `B(k)` of
+//!    [`super::budget`] (`E_n(k) − L(k)`, the energy booked since the lowest point `L`,
+//!    plus the allowance saved at |ΔE_nd| per tick) and `W(k) ≥ 0` the largest normal
+//!    energy the unscaled force could lose over the coming tick:
 //!    `W = max(0, −min(φ_raw ξ_lo, φ_raw ξ_hi))·(1 + μ)`, `φ_raw = F_vec(k)·n(k)`,
 //!    `[ξ_lo, ξ_hi]` the interval assumed for the next normal displacement (below).
 //!
-//! Whenever the reservoir does not bind, the command is bit for bit eq. 16's (the cap only
-//! changes the booking). The command always satisfies the passive constraint, so a
-//! slipping brake never does positive work, as for every controller here.
+//! Whenever the reservoir does not bind, α is eq. 16's (the cap only changes the
+//! booking). The command is then scaled by the holding gain `h ≤ 1` of [`super::hold`]
+//! after the torque limit; the observers book `α F_vec` before the limit, as for every
+//! controller. The command always satisfies the passive constraint, so a slipping brake
+//! never does positive work, as for every controller here.
 //!
 //! **Guarantee.** If `ξ(k+1) ∈ [ξ_lo, ξ_hi]` then
-//! `E_n(k+1) = E_n(k) + α φ_raw ξ(k+1) ≥ E_n(k) − α W ≥ E_n(k) − B(k)`, i.e.
+//! `E_n(k+1) = E_n(k) + α φ_raw ξ(k+1) ≥ E_n(k) − α W ≥ E_n(k) − B(k)`: no tick — the
+//! first tick of a pullback included — loses more than its budget, and by
+//! [`super::budget`]'s accounting
 //!
 //! ```text
-//! E_n(k+1) ≥ min(E_n(k), 0) − |ΔE_nd|
+//! E_n(k) ≥ L(k) ≥ −k |ΔE_nd|    on every tick k,
 //! ```
 //!
-//! From a non-negative reservoir no tick — the first tick of a pullback included — ends
-//! below −|ΔE_nd|; below zero E_n loses at most |ΔE_nd| per tick, so `E_n(k) ≥ −k |ΔE_nd|`
-//! (the issue's "never falls below zero by more than |ΔE_nd| per tick"). The reservoir is
-//! E_n itself: it carries across VE samples and contacts. Why the budget is not just
-//! `E_n + |ΔE_nd|` (which would give `E_n ≥ −|ΔE_nd|` for ever): once E_n reached
-//! −|ΔE_nd| that budget is zero, α = 0, nothing is booked, and the reservoir can never
-//! refill — the brakes stay released and the wall is gone (seen in the simulator with
-//! hands that push less when the wall yields).
+//! the issue's "never falls below zero by more than |ΔE_nd| per tick"; over any window of
+//! w ticks the floor falls by at most `C + w |ΔE_nd|` (C the saved cap, 1000 ticks'
+//! allowance). The reservoir is the booked energy itself: it carries across VE samples and
+//! contacts. Two budgets that looked natural lose the wall (docs/robustness.md has the
+//! numbers, the first in the first round's version of that file): `E_n + |ΔE_nd|` (`E_n ≥ −|ΔE_nd|` for ever) deadlocks — once E_n reached
+//! −|ΔE_nd| the budget is zero, α = 0, nothing is booked and nothing refills; and the
+//! first version's `max(E_n, 0) + |ΔE_nd|` throws away every tick's unused allowance, so a
+//! contact starts reservoir-limited and a deficit blocks the wall until it is repaid.
 //!
 //! ## The interval of the next normal displacement: what is assumed
 //!
@@ -74,13 +84,12 @@
 //! - **(A3) sample-and-hold of the force**: the force chosen at tick k acts unchanged
 //!   until tick k+1 and the observer books it with the held normal n(k) (true by
 //!   construction of the controller and of eq. 14);
-//! - **(A4) curvature**: none assumed for the two kinematic models here — the interval's
-//!   lower end is lowered by [`Kinematics::remainder_bound`], the exact bound
-//!   `½ Σ l_i δ_i² (1 + δ²/9)` on how far a two-link arm's path bends away from its tangent
-//!   over a step of link angles δ, at the worst corner of the box. For a model without a
-//!   closed form the kinematics are evaluated exactly at the box's worst corner, and the
-//!   curvature inside the box is what `μ = 1 %` must cover. `μ` also covers `f32`
-//!   rounding.
+//! - **(A4) curvature**: none assumed for a device described by its serial chain
+//!   ([`crate::kinematics::Kinematics::chain`], which every model has): the interval's
+//!   lower end is lowered by [`box_remainder`], the bound `½ Σ l_i δ_i² (1 + δ²/9)` on how
+//!   far a two-link arm's path bends away from its tangent over a step of absolute link
+//!   angles δ, at the largest `|δ_i|` over the box of next steps. `μ = 1 %` ([`MARGIN`])
+//!   covers `f32` rounding.
 //!
 //! (A1) and (A2) give, for the integer count differences,
 //! `|u_i(k+1) − u_i(k)| < (1 + 2) r_i`, so `u_i(k+1) ∈ u_i(k) ± s r_i` with
@@ -96,8 +105,7 @@
 //! ξ(k+1) ∈ [ξ_lo, ξ_hi] = Σ_i j_i · [min(0, u_i − s r_i), max(0, u_i + s r_i)]
 //! ```
 //!
-//! with `ξ_lo` lowered to the exact normal displacement at the worst corner when that is
-//! smaller.
+//! with `ξ_lo` lowered by the curvature bound.
 //!
 //! On the first tick there is no previous reading and so no interval: α = 0 there (no
 //! force is booked or displayed until the controller has seen one step).
@@ -110,27 +118,45 @@
 //! measured ξ(k+1) left the interval, and docs/robustness.md reports how often that
 //! happens and what it costs.
 //!
+//! ## Why not a tighter interval
+//!
+//! The two counts of slack are the two quantisations (the last reading's and the next
+//! one's), not (A2): with any acceleration bound below one count per tick², the integer
+//! count difference `u(k+1)` still ranges over `u(k) − 2 … u(k) + 2`. An interval observer
+//! that tracks each shaft's true position within its count and a velocity interval can
+//! only do better with an acceleration bound much tighter than one count per tick², which
+//! is physical for coarse encoders (the true per-tick velocity change was below 0.5 counts
+//! on a 8192-count member) but not for fine ones: locking one brake jerks the other shaft
+//! by several counts per tick² on fine encoders (a design-time measurement). Shrinking the
+//! slack to one count or half a count on every member — an upper bound on what such an
+//! observer could gain, with the violations it would cause — made the penetration worse
+//! (the debts after violations block the wall; docs/robustness.md: with one count the
+//! interval was left in 56 of 200 runs at 100 Hz and the penetration share fell from 77 %
+//! to 73.5 %), so the interval is as it was.
+//!
 //! ## What it costs the wall
 //!
 //! Nothing measurable where eq. 16 keeps the energy: the reservoir binds only while
-//! `B < α φ_raw (−ξ_lo)`. Two designs that looked natural lose the wall and are why the
-//! gain is as it is (docs/robustness.md has the numbers):
+//! `B < α φ_raw (−ξ_lo)`. Where it still binds is a handle that has sunk deep (mm) while
+//! sliding: `φ_raw` is then 10⁴–10⁵ N, the two counts of slack make `W` joules, and the
+//! quantised normal steps of the two shafts alternate in sign (+2 counts of one, −1 of the
+//! other) so that the reservoir, staked after each inward tick, is lost on the next one.
+//! Two designs that looked natural lose the wall and are why the gain is as it is
+//! (the first round's docs/robustness.md, in that file's history, has the numbers):
 //!
 //! - booking only the displayed force on every tick (cap `α_sat` always) keeps the
 //!   reservoir at the scale of `force × depth`, micro- to millijoules, and the reservoir
 //!   then binds on most ticks; staked in full against a worst case of two counts per
 //!   shaft (≈ 50 µm of normal motion on the paper's device, against ≈ 1 µm of typical
 //!   motion), alternating in/out motion drains it multiplicatively, the force collapses
-//!   and the handle sinks — with hands that push less when the wall yields, 5–7 times as
-//!   deep as with eq. 16;
+//!   and the handle sinks;
 //! - the feasibility study of issue 10 (unsigned counts just seen, cap 1 always) spends
 //!   the reservoir on clipped force on every first pullback tick and ratchets likewise.
 //!
 //! Panic contract: total; α is always in [0, 1], and 0 for non-finite inputs.
 
-use crate::kinematics::Kinematics;
 use crate::Real;
-use glam::Vec2;
+use glam::{Mat2, Vec2};
 
 /// Counts of slack per shaft on the next tick's displacement: one for the quantisation
 /// of the reading (A1), one for a true change of one count per tick (A2).
@@ -148,8 +174,8 @@ pub struct BoundedInput {
     pub p: Real,
     /// ΔE_nd, J (< 0).
     pub delta_e_nd: Real,
-    /// E_n(k), J.
-    pub energy_n: Real,
+    /// The budget `B(k)` of [`super::budget`], J (≥ 0).
+    pub budget: Real,
     /// `φ_raw = F_vec(k)·n(k)` before α, N.
     pub f_vec_n: Real,
     /// `j_i = n(k)·J_i(q(k))`: normal handle displacement per radian of shaft i, m/rad.
@@ -158,28 +184,18 @@ pub struct BoundedInput {
     pub shaft_step: Vec2,
     /// Whether `shaft_step` was measured (false on the first tick: no previous reading).
     pub has_history: bool,
-    /// How the curvature of the handle's path over the next step is accounted for (m).
-    pub curvature: Curvature,
+    /// The kinematics' brake-shaft → absolute link angle map
+    /// ([`crate::kinematics::SerialChain::link_angles`], rad/rad), for the curvature
+    /// bound (A4); zero: straight steps assumed.
+    pub link_angles: Mat2,
+    /// The link lengths of the kinematics' serial chain, m.
+    pub link_lengths: Vec2,
     /// Encoder resolution of each shaft, rad per count.
     pub resolution: Vec2,
     /// The force-approximation torques before α and the limit, N·m.
     pub tau_vec: Vec2,
     /// Brake torque limit per shaft, N·m.
     pub torque_limit: Vec2,
-}
-
-/// The curvature term of the interval's lower end.
-#[derive(Clone, Copy, Debug, PartialEq, Default)]
-pub enum Curvature {
-    /// Not accounted for (out of contact, or a caller that assumes straight steps).
-    #[default]
-    None,
-    /// An upper bound on the remainder over the box of next steps ([`box_remainder`]), m:
-    /// subtracted from the linear lower end.
-    Remainder(Real),
-    /// The exact normal displacement to the box's [`worst_corner`], m: the lower end is
-    /// the smaller of it and the linear one.
-    Corner(Real),
 }
 
 /// The bounded gain and its parts.
@@ -189,31 +205,35 @@ pub struct BoundedAlpha {
     pub alpha: Real,
     /// Eq. 16's gain.
     pub eq16: Real,
-    /// The saturation gain `min_i τ_max,i / |τ_vec,i|` (capped at 1).
+    /// The saturation gain `min_i τ_max,i / |τ_vec,i|` (capped at 1): `sat(α τ_vec) =
+    /// min(α, saturation) τ_vec`.
     pub saturation: Real,
-    /// The reservoir gain (capped at 1).
-    pub reservoir: Real,
+    /// Whether the reservoir bound decided α (`α = B / W < min(α₁₆, cap)`).
+    pub reservoir_bound: bool,
     /// The interval `[ξ_lo, ξ_hi]` assumed for the next normal displacement, m.
     pub next_normal_step: (Real, Real),
 }
 
 /// `min_i limit_i / |τ_i|` over the shafts with a non-zero torque, capped at 1: the
-/// largest α for which `α τ` is within the torque limit (dimensionless).
+/// largest α for which `α τ` is within the torque limit (dimensionless). One division:
+/// the binding shaft is found by comparing `|τ_i| limit_j` without dividing.
+#[inline(always)]
 pub fn saturation_alpha(tau: Vec2, limit: Vec2) -> Real {
     if !tau.is_finite() {
         return 0.0;
     }
-    let mut a: Real = 1.0;
-    for (t, l) in [(tau.x, limit.x), (tau.y, limit.y)] {
-        let m = libm::fabsf(t);
-        if m > 0.0 {
-            let r = l.max(0.0) / m;
-            // `!(r >= a)` also catches NaN
-            if !(r >= a) {
-                a = r;
-            }
-        }
+    let (t, l) = (tau.abs(), limit.max(Vec2::ZERO));
+    let (tb, lb) = if t.x * l.y >= t.y * l.x {
+        (t.x, l.x)
+    } else {
+        (t.y, l.y)
+    };
+    // within the limit (a zero torque included): nothing to scale; `!(tb > lb)` also
+    // catches a NaN limit
+    if !(tb > lb) {
+        return if lb.is_nan() { 0.0 } else { 1.0 };
     }
+    let a = lb / tb;
     if a.is_finite() {
         a.clamp(0.0, 1.0)
     } else {
@@ -228,36 +248,48 @@ pub fn next_shaft_step(u: Real, r: Real) -> (Real, Real) {
     ((u - slack).min(0.0), (u + slack).max(0.0))
 }
 
+/// [`next_shaft_step`] of both shafts: the box `[lo, hi]` of the next tick's shaft
+/// displacements (rad).
+#[inline]
+pub fn next_shaft_steps(shaft_step: Vec2, resolution: Vec2) -> (Vec2, Vec2) {
+    let slack = resolution * SLACK_COUNTS;
+    (
+        (shaft_step - slack).min(Vec2::ZERO),
+        (shaft_step + slack).max(Vec2::ZERO),
+    )
+}
+
 /// The interval `[ξ_lo, ξ_hi]` (m) of the next tick's normal displacement under (A1),
-/// (A2), (A4): `Σ_i j_i u'_i` over each shaft's interval [`next_shaft_step`].
-pub fn next_normal_step(normal_per_rad: Vec2, shaft_step: Vec2, resolution: Vec2) -> (Real, Real) {
-    let (mut lo, mut hi) = (0.0, 0.0);
-    for (j, u, r) in [
-        (normal_per_rad.x, shaft_step.x, resolution.x),
-        (normal_per_rad.y, shaft_step.y, resolution.y),
-    ] {
-        let (a, b) = next_shaft_step(u, r);
-        let (ja, jb) = (j * a, j * b);
-        lo += ja.min(jb);
-        hi += ja.max(jb);
-    }
-    (lo, hi)
+/// (A2), without curvature: `Σ_i j_i u'_i` over the box `[lo, hi]` of shaft steps
+/// ([`next_shaft_steps`]).
+#[inline]
+pub fn next_normal_step(normal_per_rad: Vec2, lo: Vec2, hi: Vec2) -> (Real, Real) {
+    let (a, b) = (normal_per_rad * lo, normal_per_rad * hi);
+    let (l, h) = (a.min(b), a.max(b));
+    (l.x + l.y, h.x + h.y)
+}
+
+/// An upper bound (m) on the first-order remainder `|x(q + dq) − x(q) − J(q) dq|` over
+/// the box `dq ∈ [lo, hi]` (rad) for a serial chain with brake-shaft → link angle map
+/// `link_angles` and link lengths `lengths` (m): the two-link bound
+/// `½ Σ l_i δ_i² (1 + max δ²/9)` at the largest absolute link-angle step `δ_i` over the
+/// box. It grows with each `|δ_i|`, and `δ = A dq` is linear, so the largest `|δ_i|` is at
+/// a corner and is found per row without visiting the corners.
+#[inline]
+pub fn box_remainder(link_angles: Mat2, lengths: Vec2, lo: Vec2, hi: Vec2) -> Real {
+    let (a0, a1) = (link_angles.x_axis * lo.x, link_angles.x_axis * hi.x);
+    let (b0, b1) = (link_angles.y_axis * lo.y, link_angles.y_axis * hi.y);
+    let top = a0.max(a1) + b0.max(b1);
+    let bottom = a0.min(a1) + b0.min(b1);
+    let d = top.abs().max(bottom.abs());
+    crate::kinematics::two_link_remainder(lengths.x, lengths.y, d)
 }
 
 /// The reservoir gain: the largest α in [0, 1] with
-/// `α max(0, −min(φ ξ_lo, φ ξ_hi))(1 + μ) ≤ max(E_n, 0) + |ΔE_nd|` (J, N, m).
-pub fn reservoir_alpha(
-    energy_n: Real,
-    delta_e_nd: Real,
-    f_vec_n: Real,
-    step: (Real, Real),
-) -> Real {
-    if energy_n.is_nan() {
-        return 0.0;
-    }
-    let budget = energy_n.max(0.0) + libm::fabsf(delta_e_nd);
-    let worst = (f_vec_n * step.0).min(f_vec_n * step.1);
-    let loss = (-worst).max(0.0) * (1.0 + MARGIN);
+/// `α max(0, −min(φ ξ_lo, φ ξ_hi))(1 + μ) ≤ B` for the budget `budget` = B (J), the force
+/// `f_vec_n` = φ (N) and the interval `step` = [ξ_lo, ξ_hi] (m).
+pub fn reservoir_alpha(budget: Real, f_vec_n: Real, step: (Real, Real)) -> Real {
+    let loss = worst_loss(f_vec_n, step);
     if !budget.is_finite() || !loss.is_finite() {
         return 0.0;
     }
@@ -270,82 +302,63 @@ pub fn reservoir_alpha(
     (budget / loss).clamp(0.0, 1.0)
 }
 
+/// `W = max(0, −min(φ ξ_lo, φ ξ_hi))(1 + μ)`, J: the largest normal energy the force `φ`
+/// (N) could lose over a displacement in `step` (m).
+#[inline]
+pub fn worst_loss(f_vec_n: Real, step: (Real, Real)) -> Real {
+    let worst = (f_vec_n * step.0).min(f_vec_n * step.1);
+    (-worst).max(0.0) * (1.0 + MARGIN)
+}
+
 /// The normal handle displacement over the last tick, `Σ_i j_i u_i`, m (inward > 0).
+#[inline]
 pub fn last_normal_step(normal_per_rad: Vec2, shaft_step: Vec2) -> Real {
-    normal_per_rad.x * shaft_step.x + normal_per_rad.y * shaft_step.y
-}
-
-/// The shaft displacement (rad) to the corner of the box of next steps that the linear
-/// model says moves the handle furthest outward.
-pub fn worst_corner(normal_per_rad: Vec2, shaft_step: Vec2, resolution: Vec2) -> Vec2 {
-    let pick = |j: Real, u: Real, r: Real| {
-        let (a, b) = next_shaft_step(u, r);
-        if j >= 0.0 {
-            a
-        } else {
-            b
-        }
-    };
-    Vec2::new(
-        pick(normal_per_rad.x, shaft_step.x, resolution.x),
-        pick(normal_per_rad.y, shaft_step.y, resolution.y),
-    )
-}
-
-/// The largest first-order remainder of the kinematics (m) over the corners of the box of
-/// next steps ([`next_shaft_step`]), from [`Kinematics::remainder_bound`] (`None` when the
-/// model has no closed form). The remainder is a convex function of the step, so its
-/// maximum over the box is at a corner.
-pub fn box_remainder<K: Kinematics>(kin: &K, shaft_step: Vec2, resolution: Vec2) -> Option<Real> {
-    let (a0, a1) = next_shaft_step(shaft_step.x, resolution.x);
-    let (b0, b1) = next_shaft_step(shaft_step.y, resolution.y);
-    let mut worst: Real = 0.0;
-    for c in [
-        Vec2::new(a0, b0),
-        Vec2::new(a0, b1),
-        Vec2::new(a1, b0),
-        Vec2::new(a1, b1),
-    ] {
-        worst = worst.max(kin.remainder_bound(c)?);
-    }
-    Some(worst)
+    normal_per_rad.dot(shaft_step)
 }
 
 /// The bounded gain `α = min(α₁₆, cap, α_res)` (1 out of contact), with the cap 1 after an
 /// inward tick and `α_sat` otherwise (see the module doc).
+///
+#[inline(always)]
 pub fn bounded_alpha(i: &BoundedInput) -> BoundedAlpha {
-    let (lo, hi) = next_normal_step(i.normal_per_rad, i.shaft_step, i.resolution);
-    let step = match i.curvature {
-        Curvature::Remainder(r) if r.is_finite() => (lo - r.max(0.0), hi),
-        // the exact corner covers the curvature of the step; the margin the box's own
-        Curvature::Corner(c) if c.is_finite() => (lo.min(c), hi),
-        Curvature::None => (lo, hi),
-        // non-finite: no bound at all
-        _ => (Real::NEG_INFINITY, hi),
-    };
     if !i.in_contact {
         return BoundedAlpha {
             alpha: 1.0,
             eq16: 1.0,
             saturation: 1.0,
-            reservoir: 1.0,
-            next_normal_step: step,
+            reservoir_bound: false,
+            next_normal_step: (0.0, 0.0),
         };
     }
+    let (lo, hi) = next_shaft_steps(i.shaft_step, i.resolution);
+    let (l, h) = next_normal_step(i.normal_per_rad, lo, hi);
+    let rem = box_remainder(i.link_angles, i.link_lengths, lo, hi);
+    // a non-finite remainder: no bound at all
+    let step = (
+        if rem.is_finite() {
+            l - rem.max(0.0)
+        } else {
+            Real::NEG_INFINITY
+        },
+        h,
+    );
     let eq16 = super::indirect_alpha(true, i.p, i.delta_e_nd);
     let saturation = saturation_alpha(i.tau_vec, i.torque_limit);
-    // no previous reading, no bound on the next step: no budget either
-    let reservoir = if i.has_history {
-        reservoir_alpha(i.energy_n, i.delta_e_nd, i.f_vec_n, step)
-    } else {
-        0.0
-    };
     let cap = if last_normal_step(i.normal_per_rad, i.shaft_step) > 0.0 {
         1.0
     } else {
         saturation
     };
-    let a = eq16.min(cap).min(reservoir);
+    let wanted = eq16.min(cap);
+    let loss = worst_loss(i.f_vec_n, step);
+    // branch-free: whether the reservoir binds depends on the data tick by tick, and a
+    // mispredicted branch costs more than the division (`B / 0 = ∞` when nothing can be
+    // lost; the `max` keeps a NaN out)
+    let reservoir = (i.budget.max(0.0) / loss).max(0.0);
+    let valid = i.has_history && i.budget.is_finite() && loss.is_finite();
+    // no previous reading, no bound on the next step: no budget either
+    let a = if valid { wanted.min(reservoir) } else { 0.0 };
+    let bound = !(a >= wanted);
     BoundedAlpha {
         alpha: if a.is_finite() {
             a.clamp(0.0, 1.0)
@@ -354,7 +367,7 @@ pub fn bounded_alpha(i: &BoundedInput) -> BoundedAlpha {
         },
         eq16,
         saturation,
-        reservoir,
+        reservoir_bound: bound,
         next_normal_step: step,
     }
 }
@@ -376,6 +389,49 @@ mod tests {
         assert_eq!(saturation_alpha(Vec2::ZERO, Vec2::splat(0.5)), 1.0);
         assert_eq!(saturation_alpha(Vec2::new(1.0, 0.0), Vec2::ZERO), 0.0);
         assert_eq!(saturation_alpha(Vec2::new(Real::NAN, 0.0), Vec2::ONE), 0.0);
+        assert_eq!(
+            saturation_alpha(Vec2::new(0.0, 1.0), Vec2::new(0.5, 0.0)),
+            0.0
+        );
+        // the shaft with the larger |τ| / limit binds, whichever is larger in |τ|
+        assert_eq!(
+            saturation_alpha(Vec2::new(4.0, 1.0), Vec2::new(8.0, 0.25)),
+            0.25
+        );
+        assert_eq!(
+            saturation_alpha(Vec2::new(4.0, 1.0), Vec2::new(2.0, 0.8)),
+            0.5
+        );
+    }
+
+    /// The one-division gain agrees with the per-shaft minimum it replaces.
+    #[test]
+    fn saturation_gain_is_the_per_shaft_minimum() {
+        let mut seed: u32 = 7;
+        let mut next = || {
+            seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            (seed >> 8) as Real / (1u32 << 24) as Real
+        };
+        for _ in 0..10_000 {
+            let tau = Vec2::new(next() * 4.0 - 2.0, next() * 4.0 - 2.0);
+            let lim = Vec2::new(next(), next());
+            let mut want: Real = 1.0;
+            for (t, l) in [(tau.x, lim.x), (tau.y, lim.y)] {
+                if t != 0.0 {
+                    want = want.min(l / t.abs());
+                }
+            }
+            let got = saturation_alpha(tau, lim);
+            assert!(
+                (got - want).abs() <= 1e-6 * want.max(1e-6),
+                "{tau} {lim}: {got} vs {want}"
+            );
+        }
+    }
+
+    fn interval(j: Vec2, u: Vec2, r: Vec2) -> (Real, Real) {
+        let (lo, hi) = next_shaft_steps(u, r);
+        next_normal_step(j, lo, hi)
     }
 
     #[test]
@@ -383,17 +439,17 @@ mod tests {
         let r = Vec2::splat(1.0e-3);
         // both shafts 10 counts inward (j > 0 for shaft 1, j < 0 for shaft 2): even a stop
         // of either moves nothing outward
-        let step = next_normal_step(Vec2::new(0.01, -0.005), Vec2::new(0.01, -0.01), r);
+        let step = interval(Vec2::new(0.01, -0.005), Vec2::new(0.01, -0.01), r);
         assert_eq!(step.0, 0.0, "{step:?}");
-        assert_eq!(reservoir_alpha(0.0, -1.0e-6, 100.0, step), 1.0);
+        assert_eq!(reservoir_alpha(1.0e-6, 100.0, step), 1.0);
         // one shaft inward, the other at rest: the resting one's two counts bound it
-        let one = next_normal_step(Vec2::new(0.01, -0.005), Vec2::new(0.01, 0.0), r);
+        let one = interval(Vec2::new(0.01, -0.005), Vec2::new(0.01, 0.0), r);
         assert!((one.0 + 2.0 * 0.005 * 1.0e-3).abs() < 1e-9, "{one:?}");
         // at rest the slack alone bounds it
-        let rest = next_normal_step(Vec2::new(0.01, -0.005), Vec2::ZERO, r);
+        let rest = interval(Vec2::new(0.01, -0.005), Vec2::ZERO, r);
         let lo = -2.0 * (0.01 + 0.005) * 1.0e-3;
         assert!((rest.0 - lo).abs() < 1e-9, "{rest:?}");
-        let a = reservoir_alpha(0.0, -1.0e-6, 100.0, rest);
+        let a = reservoir_alpha(1.0e-6, 100.0, rest);
         assert!(
             (a * 100.0 * -lo * (1.0 + MARGIN) - 1.0e-6).abs() < 1e-9,
             "{a}"
@@ -413,23 +469,62 @@ mod tests {
         assert!((a + 0.002).abs() < 1e-9 && (b - 0.002).abs() < 1e-9);
         // shaft 1 +10 counts outward (j < 0), shaft 2 +10 counts inward (j > 0): the stop
         // of shaft 2 leaves shaft 1's 12 counts outward
-        let step = next_normal_step(Vec2::new(-0.01, 0.01), Vec2::new(0.01, 0.01), r);
+        let step = interval(Vec2::new(-0.01, 0.01), Vec2::new(0.01, 0.01), r);
         assert!((step.0 + 0.01 * 0.012).abs() < 1e-9, "{step:?}");
-        let c = worst_corner(Vec2::new(-0.01, 0.01), Vec2::new(0.01, 0.01), r);
-        assert!((c.x - 0.012).abs() < 1e-9 && c.y == 0.0, "{c:?}");
+    }
+
+    /// The box remainder bounds the exact remainder of both kinematic models at every
+    /// corner and inside the box.
+    #[test]
+    fn box_remainder_holds_against_the_kinematics() {
+        use crate::kinematics::{CoupledTendon, Kinematics, TwoLink};
+        fn check<K: Kinematics>(k: K, q: Vec2, lo: Vec2, hi: Vec2) {
+            let c = k.chain();
+            let bound = box_remainder(c.link_angles(), c.lengths, lo, hi);
+            let (x, j) = k.evaluate(q);
+            for s in 0..=4 {
+                for t in 0..=4 {
+                    let dq = lo + (hi - lo) * Vec2::new(s as Real / 4.0, t as Real / 4.0);
+                    let r = (k.position(q + dq) - x - j * dq).length();
+                    assert!(r <= bound * 1.001 + 1e-7, "{q} {dq}: {r} > {bound}");
+                }
+            }
+        }
+        for (q, lo, hi) in [
+            (
+                Vec2::new(10.4, -1.3),
+                Vec2::new(-0.02, 0.0),
+                Vec2::new(0.0, 0.03),
+            ),
+            (
+                Vec2::new(0.3, 0.2),
+                Vec2::new(-0.05, -0.01),
+                Vec2::new(0.01, 0.04),
+            ),
+            (
+                Vec2::new(1.0, 2.0),
+                Vec2::new(0.0, -0.02),
+                Vec2::new(0.02, 0.0),
+            ),
+        ] {
+            check(CoupledTendon::PAPER, q, lo, hi);
+            check(TwoLink::new(0.15, 0.12), q, lo, hi);
+        }
     }
 
     #[test]
-    fn below_zero_the_budget_is_one_delta_e_nd_per_tick() {
+    fn the_reservoir_stakes_exactly_the_budget() {
         let step = (-1.0e-5, 1.0e-5);
         let loss = 10.0 * 1.0e-5 * (1.0 + MARGIN);
-        for e in [-2.0e-6, -1.0, 0.0] {
-            let a = reservoir_alpha(e, -1.0e-6, 10.0, step);
-            assert!((a * loss - 1.0e-6).abs() < 1e-12, "{e}: {a}");
+        for b in [1.0e-6, 2.0e-6, 5.0e-5] {
+            let a = reservoir_alpha(b, 10.0, step);
+            assert!((a * loss - b).abs() < 1e-12, "{b}: {a}");
         }
-        assert_eq!(reservoir_alpha(Real::NAN, -1.0e-6, 10.0, step), 0.0);
-        // a large reservoir lets the full force through
-        assert_eq!(reservoir_alpha(1.0, -1.0e-6, 10.0, step), 1.0);
+        assert_eq!(reservoir_alpha(Real::NAN, 10.0, step), 0.0);
+        assert_eq!(reservoir_alpha(0.0, 10.0, step), 0.0);
+        assert_eq!(reservoir_alpha(-1.0, 10.0, step), 0.0);
+        // a large budget lets the full force through
+        assert_eq!(reservoir_alpha(1.0, 10.0, step), 1.0);
     }
 
     #[test]
@@ -438,12 +533,13 @@ mod tests {
             in_contact: true,
             p: 0.0,
             delta_e_nd: -1.0e-6,
-            energy_n: 1.0e3,
+            budget: 1.0e3,
             f_vec_n: 1.0e4,
             normal_per_rad: Vec2::new(0.01, -0.004),
             shaft_step: Vec2::new(1.0e-3, 0.0),
             has_history: true,
-            curvature: Curvature::None,
+            link_angles: Mat2::ZERO,
+            link_lengths: Vec2::ZERO,
             resolution: Vec2::splat(4.0e-4),
             tau_vec: Vec2::new(0.0, -10.0),
             torque_limit: Vec2::splat(0.5),
@@ -462,20 +558,22 @@ mod tests {
             in_contact: true,
             p: 1.0e-3,
             delta_e_nd: -1.0e-6,
-            energy_n: 3.0e-6,
+            budget: 4.0e-6,
             f_vec_n: 1.0e4,
             normal_per_rad: Vec2::new(0.01, -0.004),
             shaft_step: Vec2::new(1.0e-4, 0.0),
             has_history: true,
-            curvature: Curvature::None,
+            link_angles: Mat2::ZERO,
+            link_lengths: Vec2::ZERO,
             resolution: Vec2::splat(4.0e-4),
             tau_vec: Vec2::new(0.0, -0.1),
             torque_limit: Vec2::splat(0.565),
         };
         let b = bounded_alpha(&inp);
         assert_eq!(b.eq16, 1.0);
-        let e_next = inp.energy_n + b.alpha * inp.f_vec_n * b.next_normal_step.0;
-        assert!(e_next >= inp.delta_e_nd, "{e_next}");
+        // E_n = 3 µJ with 1 µJ saved: the worst next tick loses at most the budget
+        let e_next = 3.0e-6 + b.alpha * inp.f_vec_n * b.next_normal_step.0;
+        assert!(e_next >= 3.0e-6 - inp.budget * (1.0 + 1e-5), "{e_next}");
         assert!(b.alpha > 0.0 && b.alpha < 1.0);
     }
 }

@@ -12,10 +12,12 @@
 //! 4. the gain α (step 2): basic `α = 1`; indirect eq. 16 while in contact,
 //!    `α = ΔE_nd / (f_vec_n v_n T)` if `f_vec_n v_n T < ΔE_nd`, else 1 ([`indirect`]);
 //!    direct eq. 10, `α = −(F_h·F_d)/(F_c·F_d)` clamped to [0, 1] ([`direct`]); bounded
-//!    `min(eq. 16, saturation, reservoir)` ([`bounded`], which proves `E_n ≥ −|ΔE_nd|`);
+//!    `min(eq. 16, saturation, reservoir)` ([`bounded`], which proves
+//!    `E_n ≥ −k |ΔE_nd|` on every tick k with the budget of [`budget`]);
 //! 5. `F'_vec = α F_vec`, `τ' = α τ_vec` (step 3), **then** the torque limit (step 4). α
 //!    scales before saturation: against the paper's 5·10⁴ N desired force α is ≈ 0 while
-//!    the saturated torque is still large.
+//!    the saturated torque is still large. Bounded then scales the limited torque by its
+//!    holding gain ([`hold`]).
 //!
 //! The observers integrate `F'_vec` — after α, before the torque limit — as eq. 11 does.
 //! Faults (non-finite sensors, a singular configuration, a direct controller without a
@@ -29,14 +31,18 @@
 //! Panic contract: `new` validates, `step` is total over all sensor values.
 
 pub mod bounded;
+pub mod budget;
 pub mod builder;
 pub mod delta_e_nd;
 pub mod direct;
+pub mod hold;
 pub mod indirect;
 
 pub use bounded::{bounded_alpha, BoundedAlpha, BoundedInput};
+pub use budget::Budget;
 pub use builder::ControllerConfigBuilder;
 pub use direct::direct_alpha;
+pub use hold::Hold;
 pub use indirect::indirect_alpha;
 
 use crate::device::{BrakeCommand, Sensors};
@@ -46,7 +52,7 @@ use crate::fme::{approximate, saturate, FmeInput, Region};
 use crate::invalid::{Invalid, Value};
 use crate::kinematics::{Kinematics, Singular};
 use crate::Real;
-use glam::Vec2;
+use glam::{Mat2, Vec2};
 
 crate::name::named_enum! {
     /// Which controller computes α (`controller.kind`, `--controller`).
@@ -210,7 +216,8 @@ pub struct TickOutput {
     pub tau_vec: Vec2,
     /// τ'_vec = α τ_vec before the limit, N·m.
     pub tau_alpha: Vec2,
-    /// The commanded torques after the limit, N·m (equal to `command.torque`).
+    /// The commanded torques after the limit (and, for bounded, the holding gain of
+    /// [`Controller::hold`]), N·m (equal to `command.torque`).
     pub tau_cmd: Vec2,
     /// The gain α applied this tick.
     pub alpha: Real,
@@ -245,13 +252,24 @@ pub struct Controller<K, E> {
     /// Ticks until the environment is sampled again (0: this tick).
     ve_countdown: u32,
     observer: EnergyObserver,
+    /// Bounded: the floor and the saved allowance.
+    budget: Budget,
+    /// Bounded: the holding limit.
+    hold: Hold,
+    /// Bounded: the kinematics' brake-shaft → link angle map (its serial chain).
+    link_angles: Mat2,
+    /// Bounded: the serial chain's link lengths, m.
+    link_lengths: Vec2,
 }
 
 impl<K: Kinematics, E: Environment> Controller<K, E> {
     /// A controller with zero initial energies; fails on an invalid configuration.
     pub fn new(kin: K, env: E, cfg: ControllerConfig) -> Result<Self, Invalid> {
         cfg.validate()?;
+        let chain = kin.chain();
         Ok(Controller {
+            link_angles: chain.link_angles(),
+            link_lengths: chain.lengths,
             kin,
             env,
             cfg,
@@ -261,6 +279,8 @@ impl<K: Kinematics, E: Environment> Controller<K, E> {
             held: Contact::default(),
             ve_countdown: 0,
             observer: EnergyObserver::new(0.0, 0.0),
+            budget: Budget::new(cfg.delta_e_nd),
+            hold: Hold::new(),
         })
     }
 
@@ -279,12 +299,27 @@ impl<K: Kinematics, E: Environment> Controller<K, E> {
         &self.env
     }
 
+    /// The bounded controller's budget ([`budget`]) after the last step:
+    /// `budget().available(out.energy_n)` with that step's `out` is the budget `B(k)` (J)
+    /// its reservoir gain was computed from. Untouched by the other controllers.
+    pub fn budget(&self) -> &Budget {
+        &self.budget
+    }
+
+    /// The bounded controller's holding limit ([`hold`]): `hold().gain()` is the holding
+    /// gain `h` that scaled the limited torque of the last step in contact (the gain is
+    /// kept out of contact). Untouched by the other controllers.
+    pub fn hold(&self) -> &Hold {
+        &self.hold
+    }
+
     /// Switch controller kind (e.g. to compare controllers on one run).
     pub fn set_kind(&mut self, kind: ControllerKind) {
         self.cfg.kind = kind;
     }
 
-    /// Forget all history: tick 0, zero energies, no held environment sample.
+    /// Forget all history: tick 0, zero energies, no held environment sample, a fresh
+    /// budget and holding limit.
     pub fn reset(&mut self) {
         self.tick = 0;
         self.prev_x = None;
@@ -292,6 +327,8 @@ impl<K: Kinematics, E: Environment> Controller<K, E> {
         self.held = Contact::default();
         self.ve_countdown = 0;
         self.observer = EnergyObserver::new(0.0, 0.0);
+        self.budget = Budget::new(self.cfg.delta_e_nd);
+        self.hold = Hold::new();
     }
 
     /// Re-synchronise after the loop lost time — the host stalled for several periods,
@@ -300,7 +337,9 @@ impl<K: Kinematics, E: Environment> Controller<K, E> {
     /// shaft angles (the next tick has no velocity estimate, integrates no displacement and
     /// has no shaft step for the bounded controller, as on the first tick of a run), and
     /// sample the virtual environment afresh on the next tick (the held sample is as old as
-    /// the stall). The caller releases the brakes for the tick it resynchronises on.
+    /// the stall). The caller releases the brakes for the tick it resynchronises on. The
+    /// bounded controller's budget and holding gain are kept: they follow E_n, which is
+    /// kept, and its guarantee counts the ticks the controller stepped.
     ///
     /// ```
     /// use hapbrake_core::{Controller, ControllerConfig, CoupledTendon, PlaneWall, Sensors, Vec2};
@@ -356,9 +395,20 @@ impl<K: Kinematics, E: Environment> Controller<K, E> {
         out.velocity = v;
         out.energy = self.observer.energy();
         out.energy_n = self.observer.energy_n();
+        let bounded = self.cfg.kind == ControllerKind::Bounded;
+        // book E_n(k) before anything can return: every tick's loss is accounted (not in
+        // the tick's output, which the real-time log keeps 65 536 of: `budget()` has it)
+        let budget = if bounded {
+            self.budget.update(out.energy_n)
+        } else {
+            0.0
+        };
         // 2. the virtual environment at its own rate, held in between
         if self.ve_countdown == 0 {
             self.held = self.env.evaluate(x, v);
+            if bounded {
+                self.hold.sample(&self.held, x);
+            }
             out.ve_updated = true;
             self.ve_countdown = self.cfg.ve_divider;
         }
@@ -388,6 +438,8 @@ impl<K: Kinematics, E: Environment> Controller<K, E> {
         let n = self.held.normal;
         let p = f_vec.dot(n) * v.dot(n) * self.cfg.period_s;
         out.delta_e_n = p;
+        // bounded: sat(α τ_vec) = min(α, α_sat) τ_vec with the α_sat it computed
+        let mut saturation: Option<Real> = None;
         let alpha = match self.cfg.kind {
             ControllerKind::Basic => 1.0,
             ControllerKind::Indirect => {
@@ -399,30 +451,22 @@ impl<K: Kinematics, E: Environment> Controller<K, E> {
             },
             ControllerKind::Bounded => {
                 let normal_per_rad = Vec2::new(n.dot(j.x_axis), n.dot(j.y_axis));
-                let r = self.cfg.encoder_resolution;
-                let curvature = if !(self.held.in_contact && has_history) {
-                    bounded::Curvature::None
-                } else if let Some(rem) = bounded::box_remainder(&self.kin, shaft_step, r) {
-                    bounded::Curvature::Remainder(rem)
-                } else {
-                    // no closed form: the exact position at the worst corner
-                    let c = bounded::worst_corner(normal_per_rad, shaft_step, r);
-                    bounded::Curvature::Corner((self.kin.position(s.q + c) - x).dot(n))
-                };
                 let b = bounded_alpha(&BoundedInput {
                     in_contact: self.held.in_contact,
                     p,
                     delta_e_nd: self.cfg.delta_e_nd,
-                    energy_n: out.energy_n,
+                    budget,
                     f_vec_n: f_vec.dot(n),
                     normal_per_rad,
                     shaft_step,
                     has_history,
-                    curvature,
+                    link_angles: self.link_angles,
+                    link_lengths: self.link_lengths,
                     resolution: self.cfg.encoder_resolution,
                     tau_vec: a.torque,
                     torque_limit: self.cfg.torque_limit,
                 });
+                saturation = Some(b.saturation);
                 out.max_outward_m = (-b.next_normal_step.0).max(0.0);
                 b.alpha
             }
@@ -431,7 +475,16 @@ impl<K: Kinematics, E: Environment> Controller<K, E> {
         // 5. α before the torque limit
         out.f_vec = f_vec * alpha;
         out.tau_alpha = a.torque * alpha;
-        out.tau_cmd = saturate(out.tau_alpha, self.cfg.torque_limit);
+        out.tau_cmd = match saturation {
+            Some(g) => {
+                let lim = self.cfg.torque_limit.max(Vec2::ZERO);
+                (a.torque * alpha.min(g)).clamp(-lim, lim)
+            }
+            None => saturate(out.tau_alpha, self.cfg.torque_limit),
+        };
+        if bounded && self.held.in_contact {
+            out.tau_cmd *= self.hold.update(x);
+        }
         out.command = BrakeCommand::new(out.tau_cmd);
         self.observer.apply(out.f_vec, n);
         out
