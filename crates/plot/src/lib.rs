@@ -20,6 +20,8 @@
 //!   switch from one tick to the next) are drawn as min–max bands with a line through the
 //!   bucket means ([`envelope`]); subscripts are typeset (`F_{hx}` → Fₕₓ, [`markup`]); a
 //!   panel may carry a note (the energy panel says what its scale means).
+//! - **A population's distributions** ([`population::draw`], `hapbrake evaluate --svg`):
+//!   min Eₙ on a signed log axis and the separations, as CDFs over the members.
 //!
 //! ## Example
 //!
@@ -51,6 +53,7 @@ pub mod envelope;
 pub mod figure;
 pub mod markup;
 pub mod panels;
+pub mod population;
 mod render;
 
 pub use figure::{colors, Column, Figure, Panel, Series, Style};

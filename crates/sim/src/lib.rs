@@ -24,6 +24,7 @@
 //! | [`population`] | seeded members (device × hand × wall) drawn from documented ranges |
 //! | [`verdict`] | one run of one member judged: passive, smooth, penetration, the hand's forces per γ, the bounded controller's assumption |
 //! | [`stats`] | Wilson score intervals, quantiles, paired comparisons, the paper's claim (3) |
+//! | [`table`] | the human-readable table of a population's report (`hapbrake evaluate`) |
 //!
 //! The device description the simulator shares with real devices (kinematics, brake
 //! limits, gains and lag, encoder resolution, which sensors are fitted) is a
@@ -55,6 +56,7 @@ pub mod push;
 pub mod scenario;
 pub mod sim;
 pub mod stats;
+pub mod table;
 pub mod verdict;
 
 pub use params::{ArmParams, BrakeParams, HandModel, HandParams, SensorParams, SimParams};
