@@ -4,7 +4,8 @@
 //! - `can:IFACE`, `slcan:PATH`: listen for boot-ups and heartbeats, scan node ids 1–127
 //!   with a short SDO timeout, and per node print device type 0x1000, identity 0x1018,
 //!   device name 0x1008, heartbeat 0x1017, supported modes 0x6502 and the verdict
-//!   "usable as a brake drive" ([`hapbrake_hw::can::canopen::probe`]).
+//!   "usable as a brake drive" ([`hapbrake_hw::can::canopen::probe`], which also makes
+//!   the table).
 //! - `serial:PATH`: the board's Hello/HelloAck (protocol version, brakes, sensors,
 //!   counts per revolution, torque limits, watchdog), with the configuration's `[serial]`
 //!   settings (`--set serial.baud_rate=115200` for a board at another baud rate).
@@ -16,7 +17,7 @@ use crate::args::ConfigArgs;
 use crate::run::{parse_backend, Backend};
 use crate::{CliError, ExitCode};
 use hapbrake_core::Device;
-use hapbrake_hw::can::canopen::probe::{probe, NodeReport, ProbeConfig};
+use hapbrake_hw::can::canopen::probe::{probe, table, NodeReport, ProbeConfig};
 use hapbrake_hw::can::CanBus;
 use serde_json::{json, Value};
 use std::time::Duration;
@@ -47,7 +48,8 @@ pub struct ProbeArgs {
     pub cfg: ConfigArgs,
 }
 
-fn parse_range(s: &str) -> Result<(u8, u8), String> {
+/// Parse `--nodes A-B` (or one id `A`): 1 ≤ A ≤ B ≤ 127.
+pub fn parse_range(s: &str) -> Result<(u8, u8), String> {
     let bad = || format!("`{s}`: expected A-B with 1 ≤ A ≤ B ≤ 127 (e.g. 1-8)");
     let (a, b) = s.split_once('-').unwrap_or((s, s));
     let a: u8 = a.trim().parse().map_err(|_| bad())?;
@@ -84,47 +86,6 @@ pub fn node_json(r: &NodeReport) -> Value {
         "usable": r.verdict.usable,
         "reasons": r.verdict.reasons,
     })
-}
-
-/// The table of `reports` for people.
-pub fn table(reports: &[NodeReport]) -> String {
-    if reports.is_empty() {
-        return "no node answered or was heard: check the wiring, termination, power and \
-                bit rate (--bitrate)\n"
-            .to_string();
-    }
-    let mut s = format!(
-        "{:>4}  {:<7} {:<8} {:<10} {:<10} {:<28} {:>5}  {:<10} {}\n",
-        "node", "nmt", "profile", "vendor", "product", "name", "hb_ms", "modes", "brake drive?"
-    );
-    let opt = |v: Option<u32>| v.map_or("-".to_string(), |v| format!("0x{v:08X}"));
-    for r in reports {
-        let verdict = if r.verdict.usable { "yes" } else { "no" };
-        s.push_str(&format!(
-            "{:>4}  {:<7} {:<8} {:<10} {:<10} {:<28} {:>5}  {:<10} {}\n",
-            r.node,
-            r.heard.map_or("-".to_string(), |h| format!("{h:?}")
-                .chars()
-                .take(7)
-                .collect()),
-            r.profile().map_or("-".to_string(), |p| format!("CiA {p}")),
-            opt(r.identity[0]),
-            opt(r.identity[1]),
-            r.name
-                .clone()
-                .unwrap_or_else(|| "-".into())
-                .chars()
-                .take(28)
-                .collect::<String>(),
-            r.heartbeat_ms.map_or("-".to_string(), |h| h.to_string()),
-            opt(r.supported_modes),
-            verdict
-        ));
-        for why in &r.verdict.reasons {
-            s.push_str(&format!("      - {why}\n"));
-        }
-    }
-    s
 }
 
 fn scan<B: CanBus>(mut bus: B, args: &ProbeArgs, what: &str) -> Result<(), CliError> {
@@ -238,24 +199,5 @@ pub fn run(args: ProbeArgs) -> Result<(), CliError> {
             }
             Ok(())
         }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn ranges() {
-        assert_eq!(parse_range("1-8"), Ok((1, 8)));
-        assert_eq!(parse_range("5"), Ok((5, 5)));
-        assert!(parse_range("0-3").is_err());
-        assert!(parse_range("9-3").is_err());
-        assert!(parse_range("1-128").is_err());
-    }
-
-    #[test]
-    fn empty_table_says_what_to_check() {
-        assert!(table(&[]).contains("bit rate"));
     }
 }

@@ -1,5 +1,5 @@
 //! `hapbrake probe` against `hapbrake emulate` (both binaries): the CANopen scan over
-//! SLCAN and the serial board's HelloAck, as JSON and as a table.
+//! SLCAN and the serial board's HelloAck, as JSON and as a table; `--nodes A-B`.
 
 use std::process::Command;
 
@@ -73,4 +73,15 @@ fn probe_errors_name_the_backend() {
         err.contains("slcan:/dev/does-not-exist") && err.contains("plugged in"),
         "{err}"
     );
+}
+
+/// `--nodes A-B` ([`hapbrake_cli::probe::parse_range`]): one id or a range in 1–127.
+#[test]
+fn ranges() {
+    use hapbrake_cli::probe::parse_range;
+    assert_eq!(parse_range("1-8"), Ok((1, 8)));
+    assert_eq!(parse_range("5"), Ok((5, 5)));
+    assert!(parse_range("0-3").is_err());
+    assert!(parse_range("9-3").is_err());
+    assert!(parse_range("1-128").is_err());
 }

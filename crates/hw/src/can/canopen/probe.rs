@@ -17,6 +17,8 @@
 //!
 //! Nothing here changes a node's state except that zero torque write: no NMT command is
 //! sent.
+//!
+//! [`table`] puts the reports in a table for people (`hapbrake probe`).
 
 use super::master::CanopenDeviceError;
 use super::sdo::{self, SdoLink};
@@ -312,4 +314,46 @@ pub fn probe<B: CanBus>(
     }
     reports.sort_by_key(|r| r.node);
     Ok(reports)
+}
+
+/// The table of `reports` for people (`hapbrake probe` without `--json`): one row per
+/// node, its verdict's reasons below it; for no node, what to check.
+pub fn table(reports: &[NodeReport]) -> String {
+    if reports.is_empty() {
+        return "no node answered or was heard: check the wiring, termination, power and \
+                bit rate (--bitrate)\n"
+            .to_string();
+    }
+    let mut s = format!(
+        "{:>4}  {:<7} {:<8} {:<10} {:<10} {:<28} {:>5}  {:<10} {}\n",
+        "node", "nmt", "profile", "vendor", "product", "name", "hb_ms", "modes", "brake drive?"
+    );
+    let opt = |v: Option<u32>| v.map_or("-".to_string(), |v| format!("0x{v:08X}"));
+    for r in reports {
+        let verdict = if r.verdict.usable { "yes" } else { "no" };
+        s.push_str(&format!(
+            "{:>4}  {:<7} {:<8} {:<10} {:<10} {:<28} {:>5}  {:<10} {}\n",
+            r.node,
+            r.heard.map_or("-".to_string(), |h| format!("{h:?}")
+                .chars()
+                .take(7)
+                .collect()),
+            r.profile().map_or("-".to_string(), |p| format!("CiA {p}")),
+            opt(r.identity[0]),
+            opt(r.identity[1]),
+            r.name
+                .clone()
+                .unwrap_or_else(|| "-".into())
+                .chars()
+                .take(28)
+                .collect::<String>(),
+            r.heartbeat_ms.map_or("-".to_string(), |h| h.to_string()),
+            opt(r.supported_modes),
+            verdict
+        ));
+        for why in &r.verdict.reasons {
+            s.push_str(&format!("      - {why}\n"));
+        }
+    }
+    s
 }

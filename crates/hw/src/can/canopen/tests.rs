@@ -1073,6 +1073,11 @@ mod master_tests {
     }
 
     #[test]
+    fn empty_table_says_what_to_check() {
+        assert!(probe::table(&[]).contains("bit rate"));
+    }
+
+    #[test]
     fn segmented_upload_reads_the_device_name() {
         let mut dev = CanopenDevice::new(bus(), cfg());
         let v = dev.sdo_upload(2, OD_DEVICE_NAME, 0).unwrap();
