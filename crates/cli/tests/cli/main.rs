@@ -21,11 +21,13 @@
 //! - [`plot`]: `hapbrake plot` on the logs of `run` and `sim`;
 //! - [`sweep`]: `hapbrake sweep`'s ranges (a scale per range, one step refused);
 //! - [`hints`]: what to do about each device error;
+//! - [`emulate`]: `hapbrake emulate`'s arguments into the emulator's options (the flags,
+//!   bad node ids and periods named);
 //! - [`emulate_config`]: `hapbrake emulate --config FILE` (device descriptions: the two
 //!   shipped ones, units, a missing 0x608F, a board of another protocol) with the host;
 //! - [`parsers_never_panic`]: the configuration and analyze parsers under proptest;
 //! - [`probe`]: `hapbrake probe` against `hapbrake emulate` (the CANopen scan, the board's
-//!   HelloAck);
+//!   HelloAck) and its `--nodes` ranges;
 //! - [`peer_canopen`]: the independent-peer tier, hapbrake against the Python `canopen`
 //!   and `python-can` libraries (skips, saying why, without python3/venv/registry);
 //! - [`support`]: what they share (a bounded child, the emulator harness, one row at a
@@ -33,6 +35,7 @@
 
 mod analyze;
 mod attack;
+mod emulate;
 mod emulate_config;
 mod errors;
 mod fault_matrix;
