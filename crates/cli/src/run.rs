@@ -13,10 +13,10 @@
 //! 2. install the SIGINT/SIGTERM flags ([`hapbrake_rt::signal`]; a second Ctrl-C kills at
 //!    once): one for the loop, one that the driver checks inside its waits;
 //! 3. open the backend (exit 3 when it cannot be opened, with a hint);
-//! 4. open the log and hand the configuration's plain values to
-//!    [`hapbrake_rt::Runner::start`] (telemetry — its size checked against the machine,
-//!    exit 2 naming `loop.log_buffer` — the logger thread, then SCHED_FIFO, mlockall, CPU
-//!    pinning), printing its warnings;
+//! 4. open the log and hand the run's configuration ([`Setup::run_config`], with the
+//!    flags as [`LoopFlags`]) to [`hapbrake_rt::Runner::start`] (telemetry — its size
+//!    checked against the machine, exit 2 naming `loop.log_buffer` — the logger thread,
+//!    then SCHED_FIFO, mlockall, CPU pinning), printing its warnings;
 //! 5. [`hapbrake_rt::Runner::run`]: configure → check → activate → loop → release +
 //!    deactivate, the log complete and flushed;
 //! 6. print the summary (`--json`: one JSON object on stdout, its keys in docs/cli.md),
@@ -27,11 +27,9 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 
-use hapbrake_config::{effective_toml, Overlay, Setup};
+use hapbrake_config::{effective_toml, LoopFlags, Overlay, Setup};
 use hapbrake_core::{AnyEnvironment, AnyKinematics, Controller, ControllerKind, Device};
-use hapbrake_rt::{
-    ClockKind, DeviceExpectation, LoopParams, RunConfig, RunReport, Runner, Schedule, StartError,
-};
+use hapbrake_rt::{RunReport, Runner, StartError};
 
 use crate::args::{controller_flag, controller_kind, ConfigArgs};
 use crate::hints::{Link, LinkFacts};
@@ -352,8 +350,6 @@ where
 {
     let rt = *setup.realtime("hapbrake run")?;
     let rate_hz = setup.rate_hz();
-    let period_ns = (1e9 / rate_hz).round() as u64;
-    let max_ticks = duration_s.map(|d| (d * rate_hz).round().max(1.0) as u64);
     let log: Option<Box<dyn hapbrake_rt::LogSink>> = match &args.log {
         Some(p) => Some(Box::new(std::fs::File::create(p).map_err(|e| {
             CliError::new(
@@ -363,40 +359,13 @@ where
         })?)),
         None => None,
     };
-    let spin_us = if args.no_spin || args.naive_sleep {
-        0
-    } else {
-        rt.busy_wait_us
+    let flags = LoopFlags {
+        no_rt: args.no_rt,
+        no_spin: args.no_spin,
+        naive_sleep: args.naive_sleep,
     };
-    let (schedule, clock) = if args.naive_sleep {
-        (Schedule::Relative, ClockKind::NaiveSleep)
-    } else {
-        let spin_ns = u64::from(spin_us) * 1000;
-        (Schedule::Absolute, ClockKind::Monotonic { spin_ns })
-    };
-    let runner = Runner::start(RunConfig {
-        params: LoopParams {
-            period_ns,
-            max_ticks,
-            schedule,
-            limits: rt.limits,
-            guard: setup.guard,
-            stall: rt.stall,
-            on_log_error: rt.on_log_error,
-            declared: hapbrake_core::SensorSet::NONE,
-        },
-        clock,
-        rt: (!args.no_rt).then_some(rt.rt),
-        log_buffer: rt.log_buffer,
-        log,
-        wait_interrupt,
-        environment: setup.environment,
-        expect: DeviceExpectation {
-            torque_limit: setup.config.brakes.torque_limit,
-            counts_per_rev: setup.config.encoders.counts_per_rev,
-        },
-    })
-    .map_err(|e| match e {
+    let config = setup.run_config("hapbrake run", flags, duration_s, log, wait_interrupt)?;
+    let runner = Runner::start(config).map_err(|e| match e {
         StartError::Buffer(b) => {
             CliError::new(ExitCode::Usage, format!("{}: {b}", setup.layers.base()))
         }
@@ -410,7 +379,8 @@ where
     let (code, message) = outcome_message(&report, args, dev.link_facts());
     let mut exit = code;
     let mut message = message;
-    if let Some(m) = log_message(&report, args, &rt) {
+    let log_path = args.log.as_ref().map(|p| p.display().to_string());
+    if let Some(m) = report.log_message(log_path.as_deref().unwrap_or_default(), rt.on_log_error) {
         if exit == ExitCode::Success {
             exit = ExitCode::Failure;
         }
@@ -431,7 +401,7 @@ where
         ve_rate_hz: setup.ve_rate_hz(),
         duration_s,
         run: report.summary(),
-        log: args.log.as_ref().map(|p| p.display().to_string()),
+        log: log_path,
         exit_code: exit.code(),
         error: message.clone(),
         emcy_warnings: None,
@@ -442,48 +412,6 @@ where
         summary,
         message,
     })
-}
-
-/// What went wrong with the log, in one clause naming the file: a write error (and
-/// whether the file was cut back to its last whole row, and what `loop.on_log_error` did),
-/// or a sink that stalled.
-fn log_message<E>(
-    run: &RunReport<E>,
-    args: &RunArgs,
-    rt: &hapbrake_config::Realtime,
-) -> Option<String> {
-    let path = args
-        .log
-        .as_ref()
-        .map(|p| p.display().to_string())
-        .unwrap_or_default();
-    let l = &run.log;
-    if l.stalled {
-        return Some(format!(
-            "the log {path} stalled: it accepted nothing for {} s (a pipe whose reader stopped?); {} rows reached it, the rest were not written",
-            hapbrake_rt::runner::LOG_STALL.as_secs_f64(),
-            l.written
-        ));
-    }
-    let e = l.io_error.as_ref()?;
-    let cut = match &l.cut_back {
-        Some(Ok(())) => "; the file was cut back to its last whole row".to_string(),
-        Some(Err(why)) => format!("; it ends in a partial row (it cannot be cut back: {why})"),
-        None => String::new(),
-    };
-    let policy = match run.session.reason {
-        hapbrake_rt::ExitReason::LogFailed => {
-            "; brakes released (loop.on_log_error = \"stop\")".to_string()
-        }
-        _ if rt.on_log_error == hapbrake_rt::OnLogError::Continue => {
-            "; the run went on without it (loop.on_log_error = \"continue\")".to_string()
-        }
-        _ => String::new(),
-    };
-    Some(format!(
-        "writing the log {path} failed: {e}; {} rows reached it{cut}{policy}",
-        l.written
-    ))
 }
 
 fn outcome_message<E: Display>(

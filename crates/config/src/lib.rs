@@ -21,6 +21,8 @@
 //! - [`resolve`](mod@resolve): [`Setup`], everything a command needs (controller configuration,
 //!   kinematics, environment, device model, simulator parameters, safety limits, guard,
 //!   serial and CANopen settings), built once;
+//! - [`runtime`]: a [`Setup`] as the runtime's configuration of one run
+//!   (`hapbrake_rt::RunConfig`), with the command line's [`LoopFlags`];
 //! - [`error`]: [`ConfigError`], with the shared [`hapbrake_core::Invalid`] for values out
 //!   of range; [`blame`]: where an error points (the `--set`, or the file and line, that
 //!   gave the key); [`suggest`]: the closest key or name (strsim);
@@ -54,6 +56,7 @@ pub mod error;
 pub mod layers;
 pub mod overrides;
 pub mod resolve;
+pub mod runtime;
 pub mod schema;
 pub mod suggest;
 
@@ -64,6 +67,7 @@ pub use error::{ConfigError, Location};
 pub use layers::{Layers, Overlay, PAPER_2007_NAME, PAPER_2007_TOML};
 pub use overrides::{Override, Overrides, Range, Scale, Source};
 pub use resolve::{resolve, Realtime, Setup};
+pub use runtime::LoopFlags;
 pub use schema::{Config, DeltaEnd};
 
 /// Load a configuration: the file at `path` (or the built-in default), the user's

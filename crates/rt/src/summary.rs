@@ -4,7 +4,8 @@
 //! knows (backend, configuration, exit code) around it.
 //!
 //! Every value is derived from a [`RunReport`] here, once; nothing is read back by string
-//! paths. [`RunReport::message`] is the one line that says why a run did not complete.
+//! paths. [`RunReport::message`] is the one line that says why a run did not complete,
+//! [`RunReport::log_message`] the clause that says what became of its log.
 
 use std::fmt;
 
@@ -14,8 +15,8 @@ use hapbrake_core::ErrorKind;
 use crate::backend::Backend;
 use serde::Serialize;
 
-use crate::control::{ExitReason, Schedule};
-use crate::runner::{ClockKind, RunReport};
+use crate::control::{ExitReason, OnLogError, Schedule};
+use crate::runner::{ClockKind, RunReport, LOG_STALL};
 use crate::safety::{Fault, Phase};
 use crate::sched::RtStatus;
 use crate::stats::Quantiles;
@@ -210,8 +211,8 @@ impl<E: fmt::Display> RunReport<E> {
     /// completed cleanly): the fault and the device's error, the tick, that the brakes
     /// were released — or, when `deactivate` failed, that the release was not confirmed
     /// and the brake may still be engaged. `hint(kind, line)` adds what to do about a
-    /// device error of `kind` (the caller's advice; `""` for none). A failed log is the
-    /// caller's to word (it knows the file): [`ExitReason::LogFailed`] gives `None` here.
+    /// device error of `kind` (the caller's advice; `""` for none). A failed log is
+    /// [`RunReport::log_message`]'s to word: [`ExitReason::LogFailed`] gives `None` here.
     pub fn message(
         &self,
         backend: &Backend,
@@ -275,6 +276,39 @@ impl<E: fmt::Display> RunReport<E> {
             )),
             (None, m) => m,
         }
+    }
+}
+
+impl<E> RunReport<E> {
+    /// What went wrong with the log at `path`, in one clause naming the file (`None` when
+    /// nothing did): a write error (and whether the file was cut back to its last whole
+    /// row, and what `on_log_error`, `loop.on_log_error`, did), or a sink that stalled.
+    pub fn log_message(&self, path: &str, on_log_error: OnLogError) -> Option<String> {
+        let l = &self.log;
+        if l.stalled {
+            return Some(format!(
+                "the log {path} stalled: it accepted nothing for {} s (a pipe whose reader stopped?); {} rows reached it, the rest were not written",
+                LOG_STALL.as_secs_f64(),
+                l.written
+            ));
+        }
+        let e = l.io_error.as_ref()?;
+        let cut = match &l.cut_back {
+            Some(Ok(())) => "; the file was cut back to its last whole row".to_string(),
+            Some(Err(why)) => format!("; it ends in a partial row (it cannot be cut back: {why})"),
+            None => String::new(),
+        };
+        let policy = match self.session.reason {
+            ExitReason::LogFailed => "; brakes released (loop.on_log_error = \"stop\")".to_string(),
+            _ if on_log_error == OnLogError::Continue => {
+                "; the run went on without it (loop.on_log_error = \"continue\")".to_string()
+            }
+            _ => String::new(),
+        };
+        Some(format!(
+            "writing the log {path} failed: {e}; {} rows reached it{cut}{policy}",
+            l.written
+        ))
     }
 }
 
