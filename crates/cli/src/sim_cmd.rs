@@ -25,13 +25,14 @@ use clap::Args;
 use hapbrake_config::{Overlay, Override, Setup};
 use hapbrake_core::ControllerKind;
 use hapbrake_record::RecordWriter;
-use hapbrake_sim::scenario::{Metrics, Record, Scenario, ScenarioName};
+use hapbrake_sim::scenario::{Metrics, Record, ScenarioName};
 use hapbrake_sim::SimError;
 use rayon::prelude::*;
 
 use crate::args::{controller_flag, controller_kind, ConfigArgs};
 use crate::plot::write_figure;
 use crate::{CliError, ExitCode};
+use hapbrake_plot::markup::sci;
 use hapbrake_plot::{panels_for, Column, Figure};
 
 /// Arguments of `hapbrake sim` (docs/cli.md).
@@ -94,25 +95,6 @@ pub fn setup(cfg: &ConfigArgs, flags: Vec<Override>) -> Result<Setup, CliError> 
     Ok(cfg.load(flags, &[Overlay::SIM_DEVICE])?)
 }
 
-/// The scenario `name` on a resolved configuration.
-pub fn build_scenario(setup: &Setup, name: ScenarioName, duration: Option<f64>) -> Scenario {
-    let mut s = Scenario {
-        name,
-        model: setup.device,
-        controller: setup.controller,
-        environment: setup.environment,
-        sim: setup.sim.clone(),
-        duration_s: 10.0,
-        sdof: Default::default(),
-        guard: setup.guard,
-    };
-    s.apply_preset();
-    if let Some(d) = duration {
-        s.duration_s = d;
-    }
-    s
-}
-
 /// One controller's run: its kind, records and metrics.
 type KindRun = (ControllerKind, Vec<Record>, Metrics);
 
@@ -120,7 +102,7 @@ type KindRun = (ControllerKind, Vec<Record>, Metrics);
 pub fn run(args: SimArgs) -> Result<(), CliError> {
     let name: ScenarioName = args.scenario.parse().map_err(sim_error)?;
     let setup = setup(&args.cfg, flags(args.controller, args.ve_rate))?;
-    let scenario = build_scenario(&setup, name, args.duration);
+    let scenario = setup.scenario(name, args.duration);
     let chosen = scenario.controller.kind;
     // the other runs the plot needs
     let mut kinds = vec![chosen];
@@ -208,22 +190,6 @@ fn column_title(k: ControllerKind) -> &'static str {
         ControllerKind::Indirect => "indirect interface (eq. 16)",
         ControllerKind::Direct => "direct interface (eq. 10)",
         ControllerKind::Bounded => "bounded interface",
-    }
-}
-
-/// A number's shortest text with its exponent as a power of ten: `-1e-6` → `−10⁻⁶`,
-/// `2.5e7` → `2.5·10⁷`, `0.01` → `0.01`.
-fn sci(text: &str) -> String {
-    let Some((m, e)) = text.split_once('e') else {
-        return text.replace('-', "−");
-    };
-    let p = e
-        .parse::<i32>()
-        .map_or_else(|_| e.to_string(), hapbrake_plot::markup::superscript);
-    match m {
-        "1" => format!("10{p}"),
-        "-1" => format!("−10{p}"),
-        _ => format!("{}·10{p}", m.replace('-', "−")),
     }
 }
 

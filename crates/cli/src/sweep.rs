@@ -31,7 +31,7 @@ use rayon::prelude::*;
 use serde_json::{Map, Value};
 
 use crate::args::{controller_kind, ConfigArgs};
-use crate::sim_cmd::{build_scenario, flags, setup, sim_error};
+use crate::sim_cmd::{flags, setup, sim_error};
 use crate::{CliError, ExitCode};
 
 /// Arguments of `hapbrake sweep` (docs/cli.md).
@@ -141,7 +141,7 @@ pub fn points(args: &SweepArgs) -> Result<Vec<Point>, CliError> {
         for kind in &kinds {
             for rate in &rates {
                 let setup = setup(&cfg, flags(*kind, *rate))?;
-                let scenario = build_scenario(&setup, name, args.duration);
+                let scenario = setup.scenario(name, args.duration);
                 let mut set = combo.clone();
                 if args.controller.len() > 1 {
                     set.push((

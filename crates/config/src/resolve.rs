@@ -19,6 +19,7 @@ use hapbrake_hw::can::canopen::CanopenConfig;
 use hapbrake_hw::serial::SerialConfig;
 use hapbrake_rt::sched::RtRequest;
 use hapbrake_rt::{Backend, OnLogError, SafetyLimits, StallPolicy};
+use hapbrake_sim::scenario::{Scenario, ScenarioName};
 use hapbrake_sim::{DeviceModel, SimParams};
 
 use crate::blame;
@@ -244,6 +245,28 @@ impl Setup {
             }
         };
         r.map_err(|e| blame::invalid(&self.layers, e))
+    }
+
+    /// The scenario `name` on this configuration (`hapbrake sim`, `hapbrake sweep`): the
+    /// device, controller, environment, `[sim]` and guard, then the scenario's preset
+    /// ([`Scenario::apply_preset`]), then `duration` (s; default the preset's, 10 s for
+    /// the walls).
+    pub fn scenario(&self, name: ScenarioName, duration: Option<f64>) -> Scenario {
+        let mut s = Scenario {
+            name,
+            model: self.device,
+            controller: self.controller,
+            environment: self.environment,
+            sim: self.sim.clone(),
+            duration_s: 10.0,
+            sdof: Default::default(),
+            guard: self.guard,
+        };
+        s.apply_preset();
+        if let Some(d) = duration {
+            s.duration_s = d;
+        }
+        s
     }
 
     /// The `[loop]` settings, which `command` (e.g. `hapbrake run`) needs.

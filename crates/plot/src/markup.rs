@@ -93,6 +93,20 @@ pub fn superscript(e: i32) -> String {
     s
 }
 
+/// A number's shortest text with its exponent as a power of ten: `-1e-6` → `−10⁻⁶`,
+/// `2.5e7` → `2.5·10⁷`, `0.01` → `0.01`.
+pub fn sci(text: &str) -> String {
+    let Some((m, e)) = text.split_once('e') else {
+        return text.replace('-', "−");
+    };
+    let p = e.parse::<i32>().map_or_else(|_| e.to_string(), superscript);
+    match m {
+        "1" => format!("10{p}"),
+        "-1" => format!("−10{p}"),
+        _ => format!("{}·10{p}", m.replace('-', "−")),
+    }
+}
+
 /// Turn the markers in an SVG's text into `<tspan>`s: the subscript lowered by 0.3 of
 /// its (¾-size) em, the text after it raised by as much.
 pub fn subscripts_to_svg(svg: &str) -> String {
@@ -142,6 +156,15 @@ pub fn subscripts_to_svg(svg: &str) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn powers_of_ten() {
+        assert_eq!(sci("-1e-6"), "−10⁻⁶");
+        assert_eq!(sci("2.5e7"), "2.5·10⁷");
+        assert_eq!(sci("1e0"), "10⁰");
+        assert_eq!(sci("0.01"), "0.01");
+        assert_eq!(sci("-0.5"), "−0.5");
+    }
 
     #[test]
     fn subscripts_become_tspans() {
