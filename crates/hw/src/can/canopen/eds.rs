@@ -8,7 +8,7 @@
 //! `[MandatoryObjects]`, `[DeviceComissioning]` of a DCF, …) and keys (`DefaultValue`,
 //! `ParameterValue`, `LowLimit`, …) are read as INI but not interpreted. Keys and
 //! section names are case-insensitive (CiA 306 §4). [`ObjectDictionary::check`] takes
-//! the master's [`super::master::planned_objects`] and returns one line per problem:
+//! the master's [`super::plan::planned_objects`] and returns one line per problem:
 //! a missing object (unless the master can do without it), a size the master does not
 //! read or write, an access that forbids what it does, an object it maps that is not
 //! PDO-mappable.
@@ -20,7 +20,7 @@
 //! value`, `;` comments) is 40 lines to parse; this one never panics (proptested and
 //! fuzzed: `fuzz/fuzz_targets/eds.rs`).
 
-use super::master::{PlannedObject, Use};
+use super::plan::{PlannedObject, Use};
 use std::collections::HashMap;
 use std::fmt;
 use std::path::Path;

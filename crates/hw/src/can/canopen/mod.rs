@@ -19,8 +19,8 @@
 //! [`cia402`] holds the state machine, [`emcy`] the classification of emergencies,
 //! [`drive`] a drive-side session (`no_std`) with its [`drive::DriveDescription`],
 //! [`eds`] the EDS/DCF parser and the object check; with `std`: [`config`] the master's
-//! settings, [`sdo`] the SDO client, [`master`] the [`CanopenDevice`] and [`probe`] the
-//! bus scan.
+//! settings, [`sdo`] the SDO client, [`master`] the [`CanopenDevice`] (its errors in
+//! [`error`], the objects it will touch in [`plan`]) and [`probe`] the bus scan.
 //!
 //! Panic contract: no function here panics on any frame; every error is a
 //! [`CanopenError`] naming the COB-ID and what is wrong.
@@ -33,7 +33,11 @@ pub mod drive;
 pub mod eds;
 pub mod emcy;
 #[cfg(feature = "std")]
+pub mod error;
+#[cfg(feature = "std")]
 pub mod master;
+#[cfg(feature = "std")]
+pub mod plan;
 #[cfg(feature = "std")]
 pub mod probe;
 #[cfg(feature = "std")]

@@ -20,7 +20,7 @@
 //!
 //! [`table`] puts the reports in a table for people (`hapbrake probe`).
 
-use super::master::CanopenDeviceError;
+use super::error::CanopenDeviceError;
 use super::sdo::{self, SdoLink};
 use super::*;
 use crate::can::CanBus;

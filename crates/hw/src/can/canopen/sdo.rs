@@ -15,7 +15,7 @@
 //! Block transfers are not implemented: no object hapbrake reads is large enough to
 //! need them (the device name 0x1008 is tens of bytes).
 
-use super::master::CanopenDeviceError;
+use super::error::CanopenDeviceError;
 use super::{sdo_abort_description, Message, SdoRequest, SdoResponse};
 use crate::can::CanFrame;
 use std::time::{Duration, Instant};
