@@ -100,10 +100,14 @@ pub struct EmcyBehaviour {
     pub warning_after: Option<u64>,
 }
 
+/// The EMCY error code of the injected drive fault by default: 0x2310, over-current on
+/// the output (the description's `emcy.fault_code` sets another).
+pub const FAULT_EMCY_CODE: u16 = 0x2310;
+
 impl Default for EmcyBehaviour {
     fn default() -> Self {
         EmcyBehaviour {
-            fault_code: crate::slcan::FAULT_EMCY_CODE,
+            fault_code: FAULT_EMCY_CODE,
             on_fault: true,
             warning_code: 0x4210,
             warning_after: None,

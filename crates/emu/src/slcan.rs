@@ -40,9 +40,9 @@ use crate::protocol::Protocol;
 use crate::record::{Recorded, Recorder};
 use crate::trace::Trace;
 
-/// The EMCY error code of the injected drive fault by default: 0x2310, over-current on
-/// the output (the description's `emcy.fault_code` sets another).
-pub const FAULT_EMCY_CODE: u16 = 0x2310;
+/// The EMCY error code of the injected drive fault by default (defined with the device
+/// description's defaults).
+pub use crate::description::FAULT_EMCY_CODE;
 
 /// The two drives of `device` for `plant`'s resolution and torque limits, not booted yet.
 fn drives(device: &DeviceDescription, plant: &dyn Plant) -> [DriveSession; 2] {
