@@ -15,7 +15,8 @@
 //! - [`run_cli`]: `hapbrake run` end to end on the sim backend;
 //! - [`messages`]: the messages that misled (issue 13 item 11) and the command-line
 //!   findings of issue 14 (one `--config`/`--set`, the typed `--controller`, clap's errors,
-//!   `--print-config`, the JSON without f32 noise, the serial hints);
+//!   `--print-config` and every key it prints documented, the JSON without f32 noise, the
+//!   serial hints);
 //! - [`subcommands`]: sweep's grid, sim's scenario on the overlay;
 //! - [`analyze`]: `hapbrake analyze`, JSON lines in and out, its exit status;
 //! - [`plot`]: `hapbrake plot` on the logs of `run` and `sim`;

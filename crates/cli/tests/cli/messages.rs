@@ -301,6 +301,49 @@ fn print_config_shows_the_backend_overlay() {
     assert!(!o.stdout.contains("sim-device"), "{}", o.stdout);
 }
 
+/// Every key that the binary's `run --print-config` prints (on the sim backend, with its
+/// overlay, and on each device backend) has its row in docs/config.md (issue 14's target;
+/// `crates/config/tests/config/docs.rs` checks the schema and the defaults against it).
+#[test]
+fn every_key_of_run_print_config_is_documented() {
+    let doc = include_str!("../../../../docs/config.md");
+    let mut documented = std::collections::BTreeSet::new();
+    for line in doc.lines() {
+        let Some((key, _)) = line.strip_prefix("| `").and_then(|r| r.split_once('`')) else {
+            continue;
+        };
+        for n in ["1", "2"] {
+            documented.insert(key.replace("driveN", &format!("drive{n}")));
+        }
+    }
+    for backend in ["sim", "serial:/dev/null", "slcan:/dev/null", "can:vcan9"] {
+        let o = run(
+            &["run", "--print-config", "--backend", backend],
+            "print-documented",
+        );
+        assert_eq!(o.code, Some(0), "{backend}: {}", o.stderr);
+        let mut table = String::new();
+        let mut keys = 0;
+        for line in o.stdout.lines() {
+            if let Some(t) = line.strip_prefix('[').and_then(|l| l.strip_suffix(']')) {
+                table = t.to_string();
+            } else if let Some((k, _)) = line.split_once(" = ").filter(|_| !line.starts_with('#')) {
+                let key = format!("{table}.{k}");
+                assert!(
+                    documented.contains(&key),
+                    "{backend}: --print-config prints `{key}`, which docs/config.md does not document"
+                );
+                keys += 1;
+            }
+        }
+        assert!(
+            keys > 100,
+            "{backend}: only {keys} keys printed:\n{}",
+            o.stdout
+        );
+    }
+}
+
 #[test]
 fn json_outputs_have_no_f32_noise() {
     let o = run(
