@@ -1,4 +1,4 @@
-//! [`CanopenDeviceError`]: what went wrong in a [`CanopenDevice`](super::CanopenDevice)
+//! [`CanopenDeviceError`]: what went wrong in a [`CanopenDevice`]
 //! — the bus, an SDO (abort, timeout, the client's side of the protocol), a drive that is
 //! not what hapbrake needs, the heartbeat, NMT and CiA 402 states, an EMCY, a stale
 //! encoder — with its [`ErrorKind`] for the runtime. Its own module so that the SDO client
