@@ -53,7 +53,8 @@ for proto in $PROTOCOLS; do
         emu_pid=$!
         pty=
         for _ in $(seq 1 200); do
-            pty=$(sed -n 's/^pty: //p' "$work/emu.out" 2>/dev/null)
+            # (the file may not exist yet: the emulator's shell creates it; sed fails then)
+            pty=$(sed -n 's/^pty: //p' "$work/emu.out" 2>/dev/null || true)
             [[ -n $pty ]] && break
             sleep 0.05
         done
