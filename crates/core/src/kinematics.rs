@@ -178,6 +178,7 @@ pub enum Elbow {
 /// `½ (l1 δ1² + l2 δ2²)·(1 + max δ²/9)` for absolute link-angle increments `δ` (rad): the
 /// remainder bound of a planar two-link arm `x = l1 e(a1) + l2 e(a2)`, since
 /// `|e(a + δ) − e(a) − e'(a) δ|² = (1 − cos δ)² + (δ − sin δ)² ≤ (δ²/2)² (1 + δ²/9)`.
+#[inline(always)]
 pub(crate) fn two_link_remainder(l1: Real, l2: Real, d: Vec2) -> Real {
     let (a, b) = (d.x * d.x, d.y * d.y);
     0.5 * (l1 * a + l2 * b) * (1.0 + a.max(b) / 9.0)

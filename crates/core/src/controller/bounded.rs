@@ -228,17 +228,13 @@ pub fn saturation_alpha(tau: Vec2, limit: Vec2) -> Real {
     } else {
         (t.y, l.y)
     };
-    // within the limit (a zero torque included): nothing to scale; `!(tb > lb)` also
-    // catches a NaN limit
+    // glam's `max` is `if a > b { a } else { b }`: `l ≥ +0` and never NaN (a NaN limit
+    // is 0). Within the limit (a zero torque included): nothing to scale.
     if !(tb > lb) {
-        return if lb.is_nan() { 0.0 } else { 1.0 };
+        return 1.0;
     }
-    let a = lb / tb;
-    if a.is_finite() {
-        a.clamp(0.0, 1.0)
-    } else {
-        0.0
-    }
+    // `tb > lb ≥ 0` and `tb` finite: `lb / tb ∈ [0, 1]`, no check needed
+    lb / tb
 }
 
 /// The interval of one shaft's next step (rad): within `s r` of the last step `u`, or
@@ -250,7 +246,7 @@ pub fn next_shaft_step(u: Real, r: Real) -> (Real, Real) {
 
 /// [`next_shaft_step`] of both shafts: the box `[lo, hi]` of the next tick's shaft
 /// displacements (rad).
-#[inline]
+#[inline(always)]
 pub fn next_shaft_steps(shaft_step: Vec2, resolution: Vec2) -> (Vec2, Vec2) {
     let slack = resolution * SLACK_COUNTS;
     (
@@ -262,7 +258,7 @@ pub fn next_shaft_steps(shaft_step: Vec2, resolution: Vec2) -> (Vec2, Vec2) {
 /// The interval `[ξ_lo, ξ_hi]` (m) of the next tick's normal displacement under (A1),
 /// (A2), without curvature: `Σ_i j_i u'_i` over the box `[lo, hi]` of shaft steps
 /// ([`next_shaft_steps`]).
-#[inline]
+#[inline(always)]
 pub fn next_normal_step(normal_per_rad: Vec2, lo: Vec2, hi: Vec2) -> (Real, Real) {
     let (a, b) = (normal_per_rad * lo, normal_per_rad * hi);
     let (l, h) = (a.min(b), a.max(b));
@@ -275,7 +271,7 @@ pub fn next_normal_step(normal_per_rad: Vec2, lo: Vec2, hi: Vec2) -> (Real, Real
 /// `½ Σ l_i δ_i² (1 + max δ²/9)` at the largest absolute link-angle step `δ_i` over the
 /// box. It grows with each `|δ_i|`, and `δ = A dq` is linear, so the largest `|δ_i|` is at
 /// a corner and is found per row without visiting the corners.
-#[inline]
+#[inline(always)]
 pub fn box_remainder(link_angles: Mat2, lengths: Vec2, lo: Vec2, hi: Vec2) -> Real {
     let (a0, a1) = (link_angles.x_axis * lo.x, link_angles.x_axis * hi.x);
     let (b0, b1) = (link_angles.y_axis * lo.y, link_angles.y_axis * hi.y);
@@ -288,6 +284,7 @@ pub fn box_remainder(link_angles: Mat2, lengths: Vec2, lo: Vec2, hi: Vec2) -> Re
 /// The reservoir gain: the largest α in [0, 1] with
 /// `α max(0, −min(φ ξ_lo, φ ξ_hi))(1 + μ) ≤ B` for the budget `budget` = B (J), the force
 /// `f_vec_n` = φ (N) and the interval `step` = [ξ_lo, ξ_hi] (m).
+#[inline(always)]
 pub fn reservoir_alpha(budget: Real, f_vec_n: Real, step: (Real, Real)) -> Real {
     let loss = worst_loss(f_vec_n, step);
     if !budget.is_finite() || !loss.is_finite() {
@@ -304,14 +301,14 @@ pub fn reservoir_alpha(budget: Real, f_vec_n: Real, step: (Real, Real)) -> Real 
 
 /// `W = max(0, −min(φ ξ_lo, φ ξ_hi))(1 + μ)`, J: the largest normal energy the force `φ`
 /// (N) could lose over a displacement in `step` (m).
-#[inline]
+#[inline(always)]
 pub fn worst_loss(f_vec_n: Real, step: (Real, Real)) -> Real {
     let worst = (f_vec_n * step.0).min(f_vec_n * step.1);
     (-worst).max(0.0) * (1.0 + MARGIN)
 }
 
 /// The normal handle displacement over the last tick, `Σ_i j_i u_i`, m (inward > 0).
-#[inline]
+#[inline(always)]
 pub fn last_normal_step(normal_per_rad: Vec2, shaft_step: Vec2) -> Real {
     normal_per_rad.dot(shaft_step)
 }
@@ -359,12 +356,11 @@ pub fn bounded_alpha(i: &BoundedInput) -> BoundedAlpha {
     // no previous reading, no bound on the next step: no budget either
     let a = if valid { wanted.min(reservoir) } else { 0.0 };
     let bound = !(a >= wanted);
+    // `a ∈ [0, 1]` without a clamp: eq. 16's gain is in (0, 1], the cap is 1 or the
+    // saturation gain in [0, 1], the reservoir gain is `≥ 0` and never NaN (`max(0)`),
+    // and `min` of non-NaN values stays between them
     BoundedAlpha {
-        alpha: if a.is_finite() {
-            a.clamp(0.0, 1.0)
-        } else {
-            0.0
-        },
+        alpha: a,
         eq16,
         saturation,
         reservoir_bound: bound,
@@ -389,6 +385,17 @@ mod tests {
         assert_eq!(saturation_alpha(Vec2::ZERO, Vec2::splat(0.5)), 1.0);
         assert_eq!(saturation_alpha(Vec2::new(1.0, 0.0), Vec2::ZERO), 0.0);
         assert_eq!(saturation_alpha(Vec2::new(Real::NAN, 0.0), Vec2::ONE), 0.0);
+        // a NaN limit counts as 0 (glam's `max`): α = 0 for a non-zero torque on it
+        assert_eq!(
+            saturation_alpha(Vec2::new(1.0, 0.0), Vec2::new(Real::NAN, 1.0)),
+            0.0
+        );
+        assert_eq!(saturation_alpha(Vec2::ZERO, Vec2::splat(Real::NAN)), 1.0);
+        // an infinite limit never binds
+        assert_eq!(
+            saturation_alpha(Vec2::new(3.0, 0.0), Vec2::splat(Real::INFINITY)),
+            1.0
+        );
         assert_eq!(
             saturation_alpha(Vec2::new(0.0, 1.0), Vec2::new(0.5, 0.0)),
             0.0

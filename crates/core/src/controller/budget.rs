@@ -106,7 +106,7 @@ impl Budget {
     /// assert!((left - 3.0e-6).abs() < 1e-12);
     /// assert_eq!(b.floor(), -2.0e-6);
     /// ```
-    #[inline]
+    #[inline(always)]
     pub fn update(&mut self, energy_n: Real) -> Real {
         // a NaN compares false: it spends nothing and leaves the floor
         let spent = (self.floor - energy_n).max(0.0);
@@ -117,7 +117,7 @@ impl Budget {
 
     /// The budget `(E_n − L) + max(A, 0)` (J) at normal energy `energy_n` (J), without
     /// booking anything.
-    #[inline]
+    #[inline(always)]
     pub fn available(&self, energy_n: Real) -> Real {
         let b = (energy_n - self.floor).max(0.0) + self.allowance.max(0.0);
         // `max` would turn a NaN E_n into 0 J above the floor: no budget instead

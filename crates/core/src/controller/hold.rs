@@ -90,7 +90,7 @@ impl Default for Hold {
 }
 
 /// `g(e) = ((2 + e) / (2 − e))²` for `e ∈ [−1, 1]`: the per-tick factor of the holding gain.
-#[inline]
+#[inline(always)]
 pub fn hold_factor(e: Real) -> Real {
     let e = e.clamp(-1.0, 1.0);
     let r = (2.0 + e) / (2.0 - e);
@@ -116,6 +116,7 @@ impl Hold {
     }
 
     /// The penetration estimate `d̂ = d_s + (x − x_s)·n_s` (m) at handle position `x` (m).
+    #[inline(always)]
     pub fn depth(&self, x: Vec2) -> Real {
         self.depth + (x - self.origin).dot(self.normal)
     }
@@ -138,7 +139,7 @@ impl Hold {
     /// let deep = Vec2::new(0.0, 2.0 * RELEASE_DEPTH_M);
     /// assert!((h.update(deep) - 0.09).abs() < 1e-6);
     /// ```
-    #[inline]
+    #[inline(always)]
     pub fn update(&mut self, x: Vec2) -> Real {
         let d = self.depth(x);
         if d.is_finite() {

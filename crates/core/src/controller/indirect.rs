@@ -14,6 +14,7 @@ use crate::Real;
 
 /// Eq. 16: `α = ΔE_nd / p` if in contact and `p < ΔE_nd`, else 1, where `p = f_vec_n v_n T`
 /// (J) and `ΔE_nd < 0` (J). The result is in (0, 1].
+#[inline(always)]
 pub fn indirect_alpha(in_contact: bool, p: Real, delta_e_nd: Real) -> Real {
     if in_contact && delta_e_nd < 0.0 && p < delta_e_nd {
         let a = delta_e_nd / p;
