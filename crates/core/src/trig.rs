@@ -32,25 +32,65 @@ fn cos_poly(r: Real) -> Real {
     ((2.443_315_7e-5 * z - 1.388_731_6e-3) * z + 4.166_664_6e-2) * z * z - 0.5 * z + 1.0
 }
 
+/// `libm::rintf` (nearest integer, ties to even) without the call, which a build without
+/// LTO cannot inline: the same steps as libm's generic `rint` (musl's), so the same bits on
+/// every target (tested against `libm::rintf`).
+#[inline(always)]
+fn rint(x: Real) -> Real {
+    // 2²³ = 1/ε: adding it rounds away every fractional bit
+    const TOINT: Real = 8_388_608.0;
+    let biased_exponent = (x.to_bits() >> 23) & 0xff;
+    if biased_exponent >= 127 + 23 {
+        // no fractional part (or not finite)
+        return x;
+    }
+    let positive = x.is_sign_positive();
+    let y = if positive {
+        (x + TOINT) - TOINT
+    } else {
+        (x - TOINT) + TOINT
+    };
+    if y == 0.0 {
+        // a zero takes the sign of the input
+        if positive {
+            0.0
+        } else {
+            -0.0
+        }
+    } else {
+        y
+    }
+}
+
+/// `k mod 4` (0–3) of a whole number `k` (an `f32` with no fractional part): the
+/// quadrant. Equal to `k − 4 ⌊k/4⌋` for every such `k` (tested): below 2³¹ in magnitude
+/// by the integer conversion (two's complement `& 3` is the floored remainder), above it
+/// `k` is a multiple of 4.
+#[inline(always)]
+fn quadrant(k: Real) -> u32 {
+    if k.abs() < 2_147_483_648.0 {
+        // `as` saturates and cannot fail; in range it is exact for a whole number
+        ((k as i32) & 3).unsigned_abs()
+    } else {
+        0
+    }
+}
+
 /// `(sin x, cos x)` for `x` in rad, in single precision only.
+#[inline]
 pub fn sincos(x: Real) -> (Real, Real) {
     if !x.is_finite() {
         return (Real::NAN, Real::NAN);
     }
     // k = nearest integer to x·2/π; beyond ±2²³ every f32 is an integer already
-    let kf = libm::rintf(x * FRAC_2_PI);
+    let kf = rint(x * FRAC_2_PI);
     let r = ((x - kf * PIO2_1) - kf * PIO2_2) - kf * PIO2_3;
     let (s, c) = (sin_poly(r), cos_poly(r));
-    // quadrant = k mod 4, computed in float to avoid any integer conversion edge
-    let q = kf - 4.0 * libm::floorf(kf * 0.25);
-    let (s, c) = if q < 0.5 {
-        (s, c)
-    } else if q < 1.5 {
-        (c, -s)
-    } else if q < 2.5 {
-        (-s, -c)
-    } else {
-        (-c, s)
+    let (s, c) = match quadrant(kf) {
+        0 => (s, c),
+        1 => (c, -s),
+        2 => (-s, -c),
+        _ => (-c, s),
     };
     (s.clamp(-1.0, 1.0), c.clamp(-1.0, 1.0))
 }
@@ -58,6 +98,44 @@ pub fn sincos(x: Real) -> (Real, Real) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The inlined `rint` and `quadrant` against libm's `rintf` and the floored remainder
+    /// they replace, on every 251st bit pattern (all signs, exponents, specials) and on
+    /// every whole number and half-way value near the limits.
+    #[test]
+    fn rint_and_quadrant_are_libms() {
+        let check = |x: Real| {
+            let (ours, libms) = (rint(x), libm::rintf(x));
+            assert!(
+                ours.to_bits() == libms.to_bits() || (ours.is_nan() && libms.is_nan()),
+                "{x:e}: {ours:e} vs {libms:e}"
+            );
+            if ours.is_finite() {
+                let q = ours - 4.0 * libm::floorf(ours * 0.25);
+                assert_eq!(quadrant(ours) as Real, q, "{ours:e}");
+            }
+        };
+        let mut bits: u32 = 0;
+        while let Some(next) = bits.checked_add(251) {
+            check(Real::from_bits(bits));
+            bits = next;
+        }
+        for base in [
+            0.0,
+            8_388_608.0,
+            16_777_216.0,
+            33_554_432.0,
+            2_147_483_648.0,
+        ] {
+            for i in -64..=64 {
+                for x in [base + i as Real * 0.5, -base + i as Real * 0.5] {
+                    check(x);
+                    check(Real::from_bits(x.to_bits().wrapping_add(1)));
+                    check(Real::from_bits(x.to_bits().wrapping_sub(1)));
+                }
+            }
+        }
+    }
 
     #[test]
     fn quadrants() {
