@@ -85,6 +85,7 @@ impl EnergyObserver {
     /// Tick k: the handle is at `x` (m). Adds `F(k−1)·(x(k) − x(k−1))` with the force and
     /// normal set at the previous tick, and returns the displacement `x(k) − x(k−1)` (m;
     /// zero on the first tick).
+    #[inline]
     pub fn observe(&mut self, x: Vec2) -> Vec2 {
         let dx = match self.prev_x {
             Some(p) if x.is_finite() => x - p,
@@ -107,6 +108,7 @@ impl EnergyObserver {
 
     /// Tick k: the force `F(k)` (N) that acts from now until the next tick, and the unit
     /// normal `n(k)` of the virtual-environment force (zero without contact).
+    #[inline]
     pub fn apply(&mut self, force: Vec2, normal: Vec2) {
         self.prev_force = if force.is_finite() { force } else { Vec2::ZERO };
         self.prev_normal = if normal.is_finite() {

@@ -181,8 +181,16 @@ pub enum Elbow {
 #[inline(always)]
 pub(crate) fn two_link_remainder(l1: Real, l2: Real, d: Vec2) -> Real {
     let (a, b) = (d.x * d.x, d.y * d.y);
-    0.5 * (l1 * a + l2 * b) * (1.0 + a.max(b) / 9.0)
+    let m = a.max(b);
+    // below 2⁻²¹, m/9 ≤ 2⁻²⁴ (half an ulp of 1, a tie that rounds to even) and
+    // 1 + m/9 is exactly 1 in f32: skip the division, same bits (the steps of one tick are
+    // far below: δ² ≈ 10⁻⁸ rad²)
+    let growth = if m < TINY_SQUARE { 1.0 } else { 1.0 + m / 9.0 };
+    0.5 * (l1 * a + l2 * b) * growth
 }
+
+/// 2⁻²¹: below it, `1 + m/9` rounds to 1 in `f32` ([`two_link_remainder`]).
+const TINY_SQUARE: Real = 4.768_371_6e-7;
 
 impl<K: Kinematics + ?Sized> Kinematics for &K {
     fn chain(&self) -> SerialChain {
@@ -209,6 +217,7 @@ impl<K: Kinematics + ?Sized> Kinematics for &K {
 }
 
 /// `J⁻ᵀ` of a 2×2 Jacobian, or [`Singular`] when its columns are (nearly) parallel.
+#[inline]
 pub fn inverse_transpose(j: Mat2) -> Result<Mat2, Singular> {
     let det = j.determinant();
     let (a, b) = (j.x_axis.length(), j.y_axis.length());
@@ -381,6 +390,7 @@ impl Kinematics for CoupledTendon {
         self.evaluate(q).1
     }
 
+    #[inline]
     fn evaluate(&self, q: Vec2) -> (Vec2, Mat2) {
         // the chain rule ∂θ1/∂θB1 = k1 turns eq. 18 into brake-shaft coordinates
         let (p, j) = self.evaluate_eq18(q);
@@ -459,6 +469,27 @@ impl Kinematics for AnyKinematics {
 
 #[cfg(test)]
 mod tests {
+    /// Skipping the division below [`super::TINY_SQUARE`] changes no bit: `1 + m/9` is 1
+    /// there (division and addition round monotonically, so the largest `m` below it is
+    /// the worst case; checked with the patterns just below, and a sweep), and not 1 just
+    /// above the point where it first can differ.
+    #[test]
+    fn remainder_growth_is_one_below_the_threshold() {
+        use crate::Real;
+        let t = super::TINY_SQUARE;
+        assert_eq!(t, (2.0 as Real).powi(-21));
+        let top = t.to_bits();
+        for bits in (0..top)
+            .step_by(9973)
+            .chain(top.saturating_sub(100_000)..top)
+        {
+            let m = Real::from_bits(bits);
+            assert_eq!(1.0 + m / 9.0, 1.0, "{m:e}");
+        }
+        // the threshold is not vacuous: a little above 9·2⁻²⁴ the factor is not 1
+        assert!(1.0 + (t * 1.2) / 9.0 > 1.0);
+    }
+
     use super::*;
 
     fn numeric_jacobian<K: Kinematics>(k: &K, q: Vec2) -> Mat2 {
