@@ -237,6 +237,17 @@ pub fn saturation_alpha(tau: Vec2, limit: Vec2) -> Real {
     lb / tb
 }
 
+/// `x.min(y)` for an `x` that is never NaN (`y` may be): `y` if `y < x`, else `x` — the
+/// value `f32::min` gives then (a NaN `y` gives `x`, as `min` does).
+#[inline(always)]
+pub(crate) fn min_of_non_nan(x: Real, y: Real) -> Real {
+    if y < x {
+        y
+    } else {
+        x
+    }
+}
+
 /// The interval of one shaft's next step (rad): within `s r` of the last step `u`, or
 /// anywhere between that and a stop — `[min(0, u − s r), max(0, u + s r)]`.
 pub fn next_shaft_step(u: Real, r: Real) -> (Real, Real) {
@@ -346,7 +357,10 @@ pub fn bounded_alpha(i: &BoundedInput) -> BoundedAlpha {
     } else {
         saturation
     };
-    let wanted = eq16.min(cap);
+    // `min` by comparison where the left operand is never NaN: on x86 `f32::min(x, y)`
+    // is `isnan(x) ? y : (y < x ? y : x)`, so for a non-NaN `x` this is the same value,
+    // signed zeros included, without the NaN test on the gain's critical path
+    let wanted = min_of_non_nan(eq16, cap);
     let loss = worst_loss(i.f_vec_n, step);
     // branch-free: whether the reservoir binds depends on the data tick by tick, and a
     // mispredicted branch costs more than the division (`B / 0 = ∞` when nothing can be
@@ -354,7 +368,11 @@ pub fn bounded_alpha(i: &BoundedInput) -> BoundedAlpha {
     let reservoir = (i.budget.max(0.0) / loss).max(0.0);
     let valid = i.has_history && i.budget.is_finite() && loss.is_finite();
     // no previous reading, no bound on the next step: no budget either
-    let a = if valid { wanted.min(reservoir) } else { 0.0 };
+    let a = if valid {
+        min_of_non_nan(wanted, reservoir)
+    } else {
+        0.0
+    };
     let bound = !(a >= wanted);
     // `a ∈ [0, 1]` without a clamp: eq. 16's gain is in (0, 1], the cap is 1 or the
     // saturation gain in [0, 1], the reservoir gain is `≥ 0` and never NaN (`max(0)`),

@@ -478,7 +478,8 @@ impl<K: Kinematics, E: Environment> Controller<K, E> {
         out.tau_cmd = match saturation {
             Some(g) => {
                 let lim = self.cfg.torque_limit.max(Vec2::ZERO);
-                (a.torque * alpha.min(g)).clamp(-lim, lim)
+                // α is never NaN (it is in [0, 1])
+                (a.torque * bounded::min_of_non_nan(alpha, g)).clamp(-lim, lim)
             }
             None => saturate(out.tau_alpha, self.cfg.torque_limit),
         };
