@@ -108,11 +108,26 @@ impl Budget {
     /// ```
     #[inline(always)]
     pub fn update(&mut self, energy_n: Real) -> Real {
-        // a NaN compares false: it spends nothing and leaves the floor
+        if energy_n < self.floor {
+            self.new_low(energy_n);
+        } else {
+            // no new low (a NaN compares false: it spends nothing and leaves the floor):
+            // `spent = max(L − E_n, 0)` is +0 and `A − 0 = A`, so this is `new_low`'s
+            // arithmetic bit for bit, without the allowance waiting for E_n — on the
+            // controller's loop-carried path (E_n → B → α → force → E_n) the branch,
+            // predicted, leaves only `B = (E_n − L) + max(A, 0)`
+            self.allowance = (self.allowance + self.rate).min(self.cap);
+        }
+        self.available(energy_n)
+    }
+
+    /// A new low `energy_n < L` (J): the allowance pays the difference, the floor follows.
+    #[cold]
+    #[inline(never)]
+    fn new_low(&mut self, energy_n: Real) {
         let spent = (self.floor - energy_n).max(0.0);
         self.floor = self.floor.min(energy_n);
         self.allowance = (self.allowance - spent + self.rate).min(self.cap);
-        self.available(energy_n)
     }
 
     /// The budget `(E_n − L) + max(A, 0)` (J) at normal energy `energy_n` (J), without
@@ -194,6 +209,63 @@ mod tests {
 
     /// The guarantee of the module doc, on a random walk of bookings that never lose more
     /// than the tick's budget: `E_n(k) ≥ −k |ΔE_nd|` on every tick.
+    /// The branch in `update` changes no bit: against the one-formula update it replaced,
+    /// on random sequences with new lows, repeats, signed zeros, NaN and infinities.
+    #[test]
+    fn update_is_the_one_formula_update_bit_for_bit() {
+        fn reference(
+            floor: &mut Real,
+            allowance: &mut Real,
+            rate: Real,
+            cap: Real,
+            e: Real,
+        ) -> Real {
+            let spent = (*floor - e).max(0.0);
+            *floor = floor.min(e);
+            *allowance = (*allowance - spent + rate).min(cap);
+            let b = (e - *floor).max(0.0) + allowance.max(0.0);
+            if b.is_finite() && !e.is_nan() {
+                b
+            } else {
+                0.0
+            }
+        }
+        let mut seed: u32 = 99;
+        let mut next = || {
+            seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            seed >> 8
+        };
+        for de in [-1.0e-6, -1.0e-3, -0.0, Real::NAN] {
+            let mut b = Budget::new(de);
+            let (mut floor, mut allowance) = (0.0, 0.0);
+            let (rate, cap) = (libm::fabsf(de), SAVED_TICKS * libm::fabsf(de));
+            let mut e: Real = 0.0;
+            for _ in 0..20_000 {
+                let r = next();
+                e = match r % 16 {
+                    0 => -0.0,
+                    1 => 0.0,
+                    2 => floor,
+                    3 if r % 1024 == 3 => Real::NAN,
+                    4 if r % 4096 == 4 => Real::NEG_INFINITY,
+                    _ => e + ((r >> 4) as Real / (1u32 << 20) as Real - 0.55) * 1.0e-5,
+                };
+                let want = reference(&mut floor, &mut allowance, rate, cap, e);
+                let got = b.update(e);
+                assert_eq!(got.to_bits(), want.to_bits(), "{e:e}");
+                assert_eq!(b.floor().to_bits(), floor.to_bits(), "{e:e}");
+                let same = b.allowance().to_bits() == allowance.to_bits()
+                    || (b.allowance().is_nan() && allowance.is_nan());
+                assert!(same, "{e:e}: {} vs {allowance}", b.allowance());
+                if e.is_infinite() {
+                    // restart after −∞ (the floor stays there for ever)
+                    b = Budget::new(de);
+                    (floor, allowance, e) = (0.0, 0.0, 0.0);
+                }
+            }
+        }
+    }
+
     #[test]
     fn floor_falls_at_most_one_allowance_per_tick() {
         let de = 1.0e-6;
