@@ -61,6 +61,30 @@ impl Invalid {
         }
     }
 
+    /// `Ok` when `x` is finite and `lo ≤ x ≤ hi` (inclusive), else `field = x` is not
+    /// `allowed`: the one range check that the configuration sections share (hapbrake-rt's
+    /// `[loop]`, hapbrake-config's schema).
+    ///
+    /// ```
+    /// use hapbrake_core::Invalid;
+    /// assert!(Invalid::check_within("loop.max_qdot_rad_s", 500.0, 1e-3, 1e5, "0.001–100000 rad/s").is_ok());
+    /// let e = Invalid::check_within("loop.max_qdot_rad_s", f64::NAN, 1e-3, 1e5, "0.001–100000 rad/s");
+    /// assert_eq!(e.unwrap_err().field, "loop.max_qdot_rad_s");
+    /// ```
+    pub fn check_within(
+        field: &'static str,
+        x: f64,
+        lo: f64,
+        hi: f64,
+        allowed: &'static str,
+    ) -> Result<(), Invalid> {
+        if x.is_finite() && lo <= x && x <= hi {
+            Ok(())
+        } else {
+            Err(Invalid::new(field, Value::F64(x), allowed))
+        }
+    }
+
     /// The same, for element `index` of the array `field`.
     #[must_use]
     pub const fn at(mut self, index: u8) -> Self {

@@ -174,21 +174,6 @@ impl Default for LoopConfig {
     }
 }
 
-/// `lo ≤ x ≤ hi`, finite.
-fn within(
-    field: &'static str,
-    x: f64,
-    lo: f64,
-    hi: f64,
-    allowed: &'static str,
-) -> Result<(), Invalid> {
-    if x.is_finite() && (lo..=hi).contains(&x) {
-        Ok(())
-    } else {
-        Err(Invalid::new(field, Value::F64(x), allowed))
-    }
-}
-
 /// Both coordinates `lo ≤ x ≤ hi`, finite.
 fn pair(
     field: &'static str,
@@ -198,7 +183,7 @@ fn pair(
     allowed: &'static str,
 ) -> Result<(), Invalid> {
     for (i, xi) in x.iter().enumerate() {
-        within(field, *xi, lo, hi, allowed).map_err(|e| e.at(i as u8))?;
+        Invalid::check_within(field, *xi, lo, hi, allowed).map_err(|e| e.at(i as u8))?;
     }
     Ok(())
 }
@@ -284,14 +269,14 @@ impl LoopConfig {
                 Value::Pair(self.workspace_min[0], self.workspace_min[1]),
             ));
         }
-        within(
+        Invalid::check_within(
             "loop.max_q_jump_rad",
             self.max_q_jump_rad,
             1e-6,
             100.0,
             "1e-6 ≤ max_q_jump_rad ≤ 100 rad",
         )?;
-        within(
+        Invalid::check_within(
             "loop.max_qdot_rad_s",
             self.max_qdot_rad_s,
             1e-3,
@@ -305,7 +290,7 @@ impl LoopConfig {
                 "16 ≤ log_buffer ≤ 16777216 samples",
             ));
         }
-        within(
+        Invalid::check_within(
             "loop.passivity_power_tolerance_w",
             self.passivity_power_tolerance_w,
             0.0,
@@ -313,7 +298,7 @@ impl LoopConfig {
             "0 ≤ passivity_power_tolerance_w ≤ 1e6 W",
         )?;
         if let Some(f) = self.passivity_energy_n_floor {
-            within(
+            Invalid::check_within(
                 "loop.passivity_energy_n_floor",
                 f,
                 -1e9,

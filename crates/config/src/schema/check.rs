@@ -13,11 +13,7 @@ pub(crate) fn within(
     hi: f64,
     allowed: &'static str,
 ) -> Result<(), Invalid> {
-    if x.is_finite() && (lo..=hi).contains(&x) {
-        Ok(())
-    } else {
-        Err(Invalid::new(field, Value::F64(x), allowed))
-    }
+    Invalid::check_within(field, x, lo, hi, allowed)
 }
 
 /// [`within`] for each element of a pair (the error names the element).
