@@ -126,7 +126,7 @@ fn lockstep_run_matches_offline_simulation() {
     );
     let mut dev = SerialDevice::open(&emu.path, relaxed()).unwrap();
     let info = dev.configure().unwrap();
-    assert_eq!(info.counts_per_rev, [16384, 16384]);
+    assert_eq!(info.counts(), [16384, 16384]);
     dev.activate().unwrap();
     let mut ctrl = paper_controller();
     let mut online = Vec::with_capacity(TICKS);

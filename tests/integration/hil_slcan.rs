@@ -112,7 +112,7 @@ fn lockstep_run_matches_offline_simulation() {
     let emu = start(Faults::default(), Box::new(SimPlant::paper(0.001).unwrap()));
     let mut dev = device(&emu.path);
     let info = dev.configure().unwrap();
-    assert_eq!(info.counts_per_rev, [16384, 16384]);
+    assert_eq!(info.counts(), [16384, 16384]);
     assert!((info.torque_limit[1] - 0.565).abs() < 1e-6);
     dev.activate().unwrap();
     let mut ctrl = paper_controller();

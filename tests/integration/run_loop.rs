@@ -92,8 +92,8 @@ impl MockDevice {
             info: DeviceInfo {
                 protocol_version: 1,
                 brakes: 2,
-                counts_per_rev: [16384, 16384],
-                torque_limit: [0.565, 0.565],
+                counts_per_rev: DeviceInfo::per_brake(&[16384, 16384], &[]).0,
+                torque_limit: DeviceInfo::per_brake(&[], &[0.565, 0.565]).1,
                 sensors: hapbrake_core::SensorSet {
                     hand_torque: true,
                     hand_force: false,
@@ -900,7 +900,7 @@ fn configure_failure_never_activates() {
 #[test]
 fn incompatible_device_never_activates() {
     let mut dev = MockDevice::new(|k| Ok(steady(k)));
-    dev.info.torque_limit = [0.565, 0.3];
+    dev.info.torque_limit[1] = 0.3;
     let r = run(dev, 100);
     assert_eq!(r.report.reason, ExitReason::Incompatible);
     // the configuration's error, found before any braking (issue 19: exit 2, was 3)

@@ -199,7 +199,7 @@ pub use controller::{
 };
 pub use device::{
     BrakeCommand, Device, DeviceError, DeviceInfo, DeviceModel, ErrorKind, SensorSet, Sensors,
-    JOINTS,
+    JOINTS, MAX_BRAKES,
 };
 pub use env::{CircleWall, Contact, Detents, Environment, PlaneWall, SurfaceShape};
 pub use fme::{Approximation, Region};

@@ -21,16 +21,17 @@ use crate::sched::RtStatus;
 use crate::stats::Percentiles;
 
 /// The device's self-description, as reported.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct DeviceSummary {
     /// Protocol version, `major << 8 | minor`.
     pub protocol_version: u16,
     /// Number of brakes.
     pub brakes: u8,
-    /// Encoder counts per revolution of each shaft.
-    pub counts_per_rev: [u32; 2],
-    /// Brake torque limits, N·m (rounded to 1 µN·m).
-    pub torque_limit: [f64; 2],
+    /// Encoder counts per revolution of each shaft (per m of a linear brake), one per
+    /// brake.
+    pub counts_per_rev: Vec<u32>,
+    /// Brake torque limits, N·m (N of a linear brake; rounded to 1 µN·m), one per brake.
+    pub torque_limit: Vec<f64>,
 }
 
 /// The phases of a tick, µs.
@@ -166,8 +167,12 @@ impl<E> RunReport<E> {
             device: r.info.map(|i| DeviceSummary {
                 protocol_version: i.protocol_version,
                 brakes: i.brakes,
-                counts_per_rev: i.counts_per_rev,
-                torque_limit: i.torque_limit.map(|t| (f64::from(t) * 1e6).round() / 1e6),
+                counts_per_rev: i.counts().to_vec(),
+                torque_limit: i
+                    .limits()
+                    .iter()
+                    .map(|&t| (f64::from(t) * 1e6).round() / 1e6)
+                    .collect(),
             }),
             ticks: o.map_or(0, |o| o.ticks),
             missed_deadlines: o.map_or(0, |o| o.missed_deadlines),

@@ -13,8 +13,8 @@
 //! Every type is generic over the device's shape ([`crate::shape`]): `Sensors<S>` and
 //! `Device<S>` over the [`Shape`] (the paper's [`Planar`] by default, so `Sensors` and
 //! `Device` alone are today's 2-DOF / 2-brake types), `BrakeCommand<J>` over the per-brake
-//! vector. [`DeviceInfo`] still describes two brakes (its arrays are [`JOINTS`] long); the
-//! drivers that report other brake counts carry it further.
+//! vector. [`DeviceInfo`] describes any count of brakes up to [`MAX_BRAKES`] (its arrays
+//! are that long; the entries past [`DeviceInfo::brakes`] are zero).
 //!
 //! What a device is — kinematics, brakes, encoders, sensors — is its [`DeviceModel`]
 //! ([`model`]).
@@ -31,6 +31,11 @@ use glam::Vec2;
 
 /// Number of joints (brakes) of the paper's planar devices ([`Planar`]).
 pub const JOINTS: usize = 2;
+
+/// The most brakes a device may report ([`DeviceInfo`]): the board protocol's limit (8).
+/// Core's shapes drive up to 4 ([`crate::shape::Dims`]); a device of more is refused by
+/// the configuration check, with its count.
+pub const MAX_BRAKES: usize = 8;
 
 /// One tick's measurements.
 ///
@@ -120,15 +125,42 @@ impl SensorSet {
 pub struct DeviceInfo {
     /// Protocol or firmware version the device speaks.
     pub protocol_version: u16,
-    /// Number of brakes.
+    /// Number of brakes (the entries of the arrays below that mean something).
     pub brakes: u8,
-    /// Encoder counts per revolution of each brake shaft.
-    pub counts_per_rev: [u32; JOINTS],
-    /// Maximum torque of each brake, N·m.
-    pub torque_limit: [Real; JOINTS],
+    /// Encoder counts per revolution of each brake shaft (per m for a linear brake; 0:
+    /// not reported), brake `i` at index `i`, zero past [`DeviceInfo::brakes`].
+    pub counts_per_rev: [u32; MAX_BRAKES],
+    /// Maximum torque of each brake, N·m (N for a linear brake), zero past
+    /// [`DeviceInfo::brakes`].
+    pub torque_limit: [Real; MAX_BRAKES],
     /// The optional sensors the device declares: each must then be in every sample (a
     /// declared sensor missing from a sample is a fault, not a zero reading).
     pub sensors: SensorSet,
+}
+
+impl DeviceInfo {
+    /// The per-brake arrays of a device of `brakes.len()` brakes (at most
+    /// [`MAX_BRAKES`]; more are cut): `counts[i]` and `limits[i]` at index `i`, zero past
+    /// them.
+    pub fn per_brake(counts: &[u32], limits: &[Real]) -> ([u32; MAX_BRAKES], [Real; MAX_BRAKES]) {
+        let c = core::array::from_fn(|i| counts.get(i).copied().unwrap_or(0));
+        let l = core::array::from_fn(|i| limits.get(i).copied().unwrap_or(0.0));
+        (c, l)
+    }
+
+    /// The counts per revolution of the [`DeviceInfo::brakes`] brakes.
+    pub fn counts(&self) -> &[u32] {
+        self.counts_per_rev
+            .get(..usize::from(self.brakes))
+            .unwrap_or(&self.counts_per_rev)
+    }
+
+    /// The torque limits of the [`DeviceInfo::brakes`] brakes, N·m.
+    pub fn limits(&self) -> &[Real] {
+        self.torque_limit
+            .get(..usize::from(self.brakes))
+            .unwrap_or(&self.torque_limit)
+    }
 }
 
 /// The category of a device error, so that generic code can react to it.

@@ -1039,14 +1039,22 @@ impl<B: CanBus> Device for CanopenDevice<B, 2> {
         let info = DeviceInfo {
             protocol_version: 402,
             brakes: 2,
-            counts_per_rev: [
-                self.nodes[0].increments_per_rev,
-                self.nodes[1].increments_per_rev,
-            ],
-            torque_limit: [0, 1].map(|i| {
-                let n = &self.nodes[i];
-                (f64::from(n.rated_mnm) * f64::from(n.max_permille) * 1e-6) as f32
-            }),
+            counts_per_rev: DeviceInfo::per_brake(
+                &[
+                    self.nodes[0].increments_per_rev,
+                    self.nodes[1].increments_per_rev,
+                ],
+                &[],
+            )
+            .0,
+            torque_limit: DeviceInfo::per_brake(
+                &[],
+                &[0, 1].map(|i| {
+                    let n = &self.nodes[i];
+                    (f64::from(n.rated_mnm) * f64::from(n.max_permille) * 1e-6) as f32
+                }),
+            )
+            .1,
             // CiA 402 drives carry no hand sensors
             sensors: hapbrake_core::SensorSet::NONE,
         };

@@ -180,7 +180,7 @@ fn run_until_error(dev: &mut CanopenDevice<SimBus>, max: usize) -> Option<Canope
 fn master_configures_enables_and_runs() {
     let mut dev = CanopenDevice::new(bus(), cfg());
     let info = dev.configure().unwrap();
-    assert_eq!(info.counts_per_rev, [4096, 4096]);
+    assert_eq!(info.counts(), [4096, 4096]);
     assert!((info.torque_limit[0] - 1.0).abs() < 1e-6);
     assert!(dev.bus().drives.iter().all(|d| d.mode() == MODE_CST));
     dev.activate().unwrap();
@@ -401,11 +401,7 @@ fn encoder_source_falls_back_and_names_the_key_when_there_is_none() {
     let mut d1 = desc(1);
     d1.has_encoder_resolution = false;
     let mut dev = CanopenDevice::new(bus_of([d1, desc(2)]), cfg());
-    assert_eq!(
-        dev.configure().unwrap().counts_per_rev,
-        [4096, 4096],
-        "0x6001"
-    );
+    assert_eq!(dev.configure().unwrap().counts(), [4096, 4096], "0x6001");
     d1.has_cia406 = false;
     let mut dev = CanopenDevice::new(bus_of([d1, desc(2)]), cfg());
     let e = dev.configure().unwrap_err();
@@ -418,7 +414,7 @@ fn encoder_source_falls_back_and_names_the_key_when_there_is_none() {
     c.drive1.encoder = config::EncoderResolution::Fixed;
     c.drive1.increments_per_rev = Some(2000);
     let mut dev = CanopenDevice::new(bus_of([d1, desc(2)]), c);
-    assert_eq!(dev.configure().unwrap().counts_per_rev, [2000, 4096]);
+    assert_eq!(dev.configure().unwrap().counts(), [2000, 4096]);
 }
 
 #[test]

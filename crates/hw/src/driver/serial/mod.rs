@@ -868,8 +868,8 @@ impl Device for SerialDevice {
         Ok(DeviceInfo {
             protocol_version: ack.protocol_version,
             brakes: ack.brakes,
-            counts_per_rev,
-            torque_limit: limits.map(|t| f32::from(t) * 1e-3),
+            counts_per_rev: DeviceInfo::per_brake(&counts_per_rev, &[]).0,
+            torque_limit: DeviceInfo::per_brake(&[], &limits.map(|t| f32::from(t) * 1e-3)).1,
             sensors: SensorSet {
                 hand_force: ack.features & protocol::FEATURE_FORCE_SENSOR != 0,
                 hand_torque: ack.features & protocol::FEATURE_TORQUE_SENSOR != 0,

@@ -129,7 +129,7 @@ fn handshake_tick_and_release_over_a_pty() {
     let mut dev = SerialDevice::from_port(slave, test_cfg(50));
     let info = dev.configure().unwrap();
     assert_eq!(info.brakes, 2);
-    assert_eq!(info.counts_per_rev, [4096, 4096]);
+    assert_eq!(info.counts(), [4096, 4096]);
     assert!((info.torque_limit[1] - 0.565).abs() < 1e-6);
     dev.activate().unwrap();
     let mut last = None;
