@@ -265,7 +265,12 @@ fn run_into(
         &stop,
         &mut tx,
         &mut stats,
-        |info| rt::check_device(info, [0.565, 0.565], [16384, 16384]),
+        |info| {
+            rt::check_device(
+                info,
+                &rt::DeviceExpectation::planar([0.565, 0.565], [16384, 16384]),
+            )
+        },
         rt::no_truth,
     );
     drop(tx);

@@ -105,7 +105,11 @@ pub fn check(setup: &Setup, backend: &Backend) -> Result<(), ConfigError> {
 }
 
 /// A refusal to open `kind:target`, with what to do about it (exit 3).
-fn open_error(kind: &str, target: &str, e: &(dyn std::error::Error + 'static)) -> CliError {
+pub(crate) fn open_error(
+    kind: &str,
+    target: &str,
+    e: &(dyn std::error::Error + 'static),
+) -> CliError {
     let hint = crate::hints::device_open(kind, target, e);
     CliError::new(ExitCode::Device, format!("{kind}:{target}: {e}{hint}"))
 }

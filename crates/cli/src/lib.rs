@@ -23,6 +23,7 @@ pub mod hints;
 pub mod plot;
 pub mod probe;
 pub mod run;
+pub mod run_device;
 pub mod sim_cmd;
 pub mod sweep;
 pub mod ve;

@@ -56,6 +56,11 @@ pub struct RunArgs {
     /// Device backend: sim, serial:PATH, can:IFACE (SocketCAN) or slcan:PATH.
     #[arg(long, default_value = "sim", value_parser = crate::backend::parse)]
     pub backend: Backend,
+    /// Drive this described device (TOML, docs/devices.md: a knob, a linear brake, the
+    /// spatial arm, PTER) instead of the configuration's planar one: its kinematics,
+    /// brakes, encoders and its class's environment (sim or serial:PATH).
+    #[arg(long, value_name = "FILE")]
+    pub device: Option<PathBuf>,
     /// The configuration.
     #[command(flatten)]
     pub cfg: ConfigArgs,
@@ -240,6 +245,27 @@ pub fn execute_with(
             ExitCode::Usage,
             "--lockstep runs the loop in virtual time and a VE process runs in real time: drop one of them (docs/ve.md)",
         ));
+    }
+    if let Some(path) = &args.device {
+        if setup.ve.enabled || setup.environment.scene().is_some() {
+            return Err(CliError::new(
+                ExitCode::Usage,
+                format!(
+                    "--device {}: a described device renders its class's environment; scenes and the VE process are planar: drop --ve / the [scene]",
+                    path.display()
+                ),
+            ));
+        }
+        let file = hapbrake_config::load_device(path)?;
+        crate::backend::check(&setup, &args.backend)?;
+        check_log_path(args, &setup)?;
+        let StopFlags { stop, waits } = flags()?;
+        if let Some(l) = live.as_deref_mut() {
+            l.set_stop(stop.clone());
+        }
+        let tap = live.and_then(crate::view::Live::take_tap);
+        let shown = path.display().to_string();
+        return crate::run_device::execute(args, &setup, &shown, &file, &stop, waits, tap);
     }
     let ctrl = setup.build_controller()?;
     crate::backend::check(&setup, &args.backend)?;
@@ -514,15 +540,7 @@ where
 {
     let rt = setup.realtime("hapbrake run")?;
     let rate_hz = setup.rate_hz();
-    let log: Option<Box<dyn hapbrake_rt::LogSink>> = match &args.log {
-        Some(p) => Some(Box::new(std::fs::File::create(p).map_err(|e| {
-            CliError::new(
-                ExitCode::Failure,
-                format!("cannot create the log {}: {e}", p.display()),
-            )
-        })?)),
-        None => None,
-    };
+    let log = create_log(args)?;
     let flags = LoopFlags {
         no_rt: args.no_rt,
         no_spin: args.no_spin,
@@ -582,6 +600,7 @@ where
         error: message.clone(),
         emcy_warnings: None,
         ve,
+        device_file: None,
     };
     Ok(RunResult {
         code: exit,
@@ -591,8 +610,24 @@ where
     })
 }
 
-fn outcome_message<E: Display>(
-    run: &RunReport<E>,
+/// The `--log` file, created (`None` without `--log`).
+pub(crate) fn create_log(
+    args: &RunArgs,
+) -> Result<Option<Box<dyn hapbrake_rt::LogSink>>, CliError> {
+    Ok(match &args.log {
+        Some(p) => Some(Box::new(std::fs::File::create(p).map_err(|e| {
+            CliError::new(
+                ExitCode::Failure,
+                format!("cannot create the log {}: {e}", p.display()),
+            )
+        })?)),
+        None => None,
+    })
+}
+
+/// The exit code and the one-line reason of a run that did not complete.
+pub(crate) fn outcome_message<E: Display, S: hapbrake_core::shape::Shape>(
+    run: &RunReport<E, S>,
     args: &RunArgs,
     link: LinkFacts,
 ) -> (ExitCode, Option<String>) {
@@ -640,6 +675,9 @@ pub struct RunJson {
     /// `--ve`: what the VE's link did (docs/ve.md).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub ve: Option<VeSummary>,
+    /// `--device FILE`: the described device's file.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub device_file: Option<String>,
 }
 
 impl std::fmt::Display for RunJson {

@@ -80,10 +80,10 @@ impl Setup {
             log_buffer: rt.log_buffer,
             log,
             wait_interrupt,
-            expect: DeviceExpectation {
-                torque_limit: self.config.brakes.torque_limit,
-                counts_per_rev: self.config.encoders.counts_per_rev,
-            },
+            expect: DeviceExpectation::planar(
+                self.config.brakes.torque_limit,
+                self.config.encoders.counts_per_rev,
+            ),
             tap: None,
             scene_log: self.environment.scene().is_some(),
         })

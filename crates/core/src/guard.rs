@@ -17,6 +17,8 @@
 
 use crate::controller::TickOutput;
 use crate::device::BrakeCommand;
+use crate::shape::Shape;
+use crate::vector::Vector;
 use crate::Real;
 use glam::Vec2;
 
@@ -33,23 +35,23 @@ crate::name::named_enum! {
 
 /// Guard thresholds.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct GuardConfig {
+pub struct GuardConfig<J: Vector = Vec2> {
     /// Largest brake power tolerated on a slipping shaft, W (≥ 0).
     pub power_tolerance: Real,
     /// Lowest normal energy tolerated, J (≤ 0); `-inf` disables the energy bound.
     pub energy_n_floor: Real,
     /// Stick deadband per shaft, rad/s: power is only judged on slipping shafts.
-    pub deadband: Vec2,
+    pub deadband: J,
     /// What to do on a violation.
     pub action: GuardAction,
 }
 
-impl Default for GuardConfig {
+impl<J: Vector> Default for GuardConfig<J> {
     fn default() -> Self {
         GuardConfig {
             power_tolerance: 1.0e-6,
             energy_n_floor: Real::NEG_INFINITY,
-            deadband: Vec2::splat(0.02),
+            deadband: J::splat(0.02),
             action: GuardAction::Monitor,
         }
     }
@@ -58,7 +60,7 @@ impl Default for GuardConfig {
 /// Why the guard fired.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Violation {
-    /// Brake `brake` (0 or 1) would deliver `power` W to the arm.
+    /// Brake `brake` (0-based) would deliver `power` W to the arm.
     PositiveWork {
         /// Which brake.
         brake: u8,
@@ -89,15 +91,15 @@ pub struct GuardStats {
 
 /// The passivity guard.
 #[derive(Clone, Copy, Debug)]
-pub struct PassivityGuard {
-    cfg: GuardConfig,
+pub struct PassivityGuard<J: Vector = Vec2> {
+    cfg: GuardConfig<J>,
     stats: GuardStats,
     tripped: Option<Violation>,
 }
 
-impl PassivityGuard {
+impl<J: Vector> PassivityGuard<J> {
     /// A guard with the given thresholds.
-    pub fn new(cfg: GuardConfig) -> Self {
+    pub fn new(cfg: GuardConfig<J>) -> Self {
         PassivityGuard {
             cfg,
             stats: GuardStats {
@@ -112,17 +114,16 @@ impl PassivityGuard {
     /// Check one tick's output against the measured shaft velocities `qdot` (rad/s). In
     /// `Release` mode a violation (now or latched earlier) replaces the command by the
     /// release command. Returns this tick's violation, if any.
-    pub fn check(&mut self, out: &mut TickOutput, qdot: Vec2) -> Option<Violation> {
+    pub fn check<S: Shape<Joint = J>>(
+        &mut self,
+        out: &mut TickOutput<S>,
+        qdot: J,
+    ) -> Option<Violation> {
         self.stats.ticks = self.stats.ticks.saturating_add(1);
         let mut found = None;
         let tau = out.command.torque;
-        for (i, (t, w, db)) in [
-            (tau.x, qdot.x, self.cfg.deadband.x),
-            (tau.y, qdot.y, self.cfg.deadband.y),
-        ]
-        .into_iter()
-        .enumerate()
-        {
+        for i in 0..J::DIM {
+            let (t, w, db) = (tau.get(i), qdot.get(i), self.cfg.deadband.get(i));
             let slipping = !(libm::fabsf(w) <= db);
             if !out.command.enable || !slipping {
                 continue;
@@ -157,7 +158,7 @@ impl PassivityGuard {
             }
             if self.tripped.is_some() {
                 out.command = BrakeCommand::RELEASE;
-                out.tau_cmd = Vec2::ZERO;
+                out.tau_cmd = J::ZERO;
             }
         }
         found

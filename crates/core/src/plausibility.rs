@@ -35,23 +35,25 @@
 //!
 //! Panic contract: total, allocation-free, O(1) per call.
 
+use crate::shape::{Planar, Shape};
+use crate::vector::Vector;
 use crate::{Real, SensorSet, Sensors};
 use glam::Vec2;
 
 /// The bounds of a plausible reading.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct PlausibilityLimits {
+pub struct PlausibilityLimits<T: Vector = Vec2> {
     /// Lower corner of the allowed handle positions, m.
-    pub workspace_min: Vec2,
+    pub workspace_min: T,
     /// Upper corner of the allowed handle positions, m.
-    pub workspace_max: Vec2,
+    pub workspace_max: T,
     /// Largest plausible change of a brake-shaft angle in one tick, rad.
     pub max_q_jump_rad: Real,
     /// Largest plausible brake-shaft speed, rad/s.
     pub max_qdot_rad_s: Real,
 }
 
-impl PlausibilityLimits {
+impl PlausibilityLimits<Vec2> {
     /// A ±0.3 m square workspace, 0.5 rad per tick, 500 rad/s.
     pub const DEFAULT: PlausibilityLimits = PlausibilityLimits {
         workspace_min: Vec2::splat(-0.3),
@@ -61,7 +63,7 @@ impl PlausibilityLimits {
     };
 }
 
-impl Default for PlausibilityLimits {
+impl Default for PlausibilityLimits<Vec2> {
     fn default() -> Self {
         PlausibilityLimits::DEFAULT
     }
@@ -92,8 +94,11 @@ pub enum Implausible {
     },
     /// The handle is outside the workspace.
     Workspace {
-        /// The handle position, m.
-        position: Vec2,
+        /// The handle position, m (rad for a knob): its first [`Implausible::Workspace`]
+        /// `dof` components, zero past them.
+        position: [Real; 3],
+        /// The device's task-space degrees of freedom (2 for the paper's planar devices).
+        dof: u8,
     },
     /// The device's clock went backwards between two samples.
     TimeBackwards {
@@ -126,7 +131,7 @@ impl Implausible {
 }
 
 /// The first sensor of `declared` that `s` lacks.
-pub fn check_declared(declared: SensorSet, s: &Sensors) -> Result<(), Implausible> {
+pub fn check_declared<S: Shape>(declared: SensorSet, s: &Sensors<S>) -> Result<(), Implausible> {
     if declared.hand_torque && s.hand_torque.is_none() {
         return Err(Implausible::SensorMissing {
             sensor: "hand torque",
@@ -151,7 +156,7 @@ pub fn check_time(from_us: u64, to_us: u64) -> Result<(), Implausible> {
 }
 
 /// Whether every value of `s` is finite (the optional hand sensors only when present).
-pub fn is_finite(s: &Sensors) -> bool {
+pub fn is_finite<S: Shape>(s: &Sensors<S>) -> bool {
     s.q.is_finite()
         && s.qdot.is_finite()
         && s.hand_torque.is_none_or(|t| t.is_finite())
@@ -159,9 +164,10 @@ pub fn is_finite(s: &Sensors) -> bool {
 }
 
 /// The first shaft whose speed `|q̇_i|` exceeds `limit_rad_s` (a NaN speed or limit
-/// exceeds).
-pub fn check_speed(qdot: Vec2, limit_rad_s: Real) -> Result<(), Implausible> {
-    for (joint, w) in [qdot.x, qdot.y].into_iter().enumerate() {
+/// exceeds), for any number of brakes (`Vec2` for the paper's two).
+pub fn check_speed<J: Vector>(qdot: J, limit_rad_s: Real) -> Result<(), Implausible> {
+    for joint in 0..J::DIM {
+        let w = qdot.get(joint);
         if !(w.abs() <= limit_rad_s) {
             return Err(Implausible::Speed {
                 joint,
@@ -175,9 +181,10 @@ pub fn check_speed(qdot: Vec2, limit_rad_s: Real) -> Result<(), Implausible> {
 
 /// The first shaft whose angle moved by more than `limit_rad` from `prev` to `q` (a NaN
 /// change or limit exceeds).
-pub fn check_jump(prev: Vec2, q: Vec2, limit_rad: Real) -> Result<(), Implausible> {
+pub fn check_jump<J: Vector>(prev: J, q: J, limit_rad: Real) -> Result<(), Implausible> {
     let d = (q - prev).abs();
-    for (joint, delta_rad) in [d.x, d.y].into_iter().enumerate() {
+    for joint in 0..J::DIM {
+        let delta_rad = d.get(joint);
         if !(delta_rad <= limit_rad) {
             return Err(Implausible::Jump {
                 joint,
@@ -189,30 +196,42 @@ pub fn check_jump(prev: Vec2, q: Vec2, limit_rad: Real) -> Result<(), Implausibl
     Ok(())
 }
 
-/// Whether the handle position `p` (m) lies in the closed box `[min, max]` (a NaN
-/// position or bound is outside).
-pub fn check_workspace(p: Vec2, min: Vec2, max: Vec2) -> Result<(), Implausible> {
-    if p.cmpge(min).all() && p.cmple(max).all() {
+/// Whether the handle position `p` (m; rad for a knob) lies in the closed box
+/// `[min, max]` (a NaN position or bound is outside), in any task space.
+pub fn check_workspace<T: Vector>(p: T, min: T, max: T) -> Result<(), Implausible> {
+    if (0..T::DIM).all(|i| p.get(i) >= min.get(i) && p.get(i) <= max.get(i)) {
         Ok(())
     } else {
-        Err(Implausible::Workspace { position: p })
+        Err(Implausible::Workspace {
+            position: [p.get(0), p.get(1), p.get(2)],
+            dof: u8::try_from(T::DIM).unwrap_or(u8::MAX),
+        })
     }
 }
 
 /// The per-tick checks with the history they need (the last plausible brake-shaft angles
 /// and device timestamp) and the sensors the device declared.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Plausibility {
-    limits: PlausibilityLimits,
+pub struct Plausibility<S: Shape = Planar> {
+    limits: PlausibilityLimits<S::Task>,
     declared: SensorSet,
-    prev_q: Option<Vec2>,
+    prev_q: Option<S::Joint>,
     prev_t: Option<u64>,
 }
 
 impl Plausibility {
-    /// Checks with no history (the first reading is not checked for a jump) and no
-    /// declared optional sensor.
+    /// The paper's planar device's checks with no history (the first reading is not
+    /// checked for a jump) and no declared optional sensor; [`Plausibility::of_shape`]
+    /// for any other device.
     pub const fn new(limits: PlausibilityLimits) -> Self {
+        Plausibility::of_shape(limits)
+    }
+}
+
+impl<S: Shape> Plausibility<S> {
+    /// Checks of a device of shape `S` (its workspace a box in its task space), with no
+    /// history and no declared optional sensor.
+    pub const fn of_shape(limits: PlausibilityLimits<S::Task>) -> Self {
         Plausibility {
             limits,
             declared: SensorSet::NONE,
@@ -229,7 +248,7 @@ impl Plausibility {
     }
 
     /// The limits.
-    pub fn limits(&self) -> &PlausibilityLimits {
+    pub fn limits(&self) -> &PlausibilityLimits<S::Task> {
         &self.limits
     }
 
@@ -249,7 +268,7 @@ impl Plausibility {
     /// Check one tick's sensors: finite, every declared sensor present, the device time
     /// not running backwards, speeds within bound, no jump from the last plausible
     /// reading. Only a plausible reading becomes the new reference.
-    pub fn check_sensors(&mut self, s: &Sensors) -> Result<(), Implausible> {
+    pub fn check_sensors(&mut self, s: &Sensors<S>) -> Result<(), Implausible> {
         if !is_finite(s) {
             return Err(Implausible::NotFinite);
         }
@@ -267,7 +286,7 @@ impl Plausibility {
     }
 
     /// Check the handle position (m) against the workspace.
-    pub fn check_position(&self, p: Vec2) -> Result<(), Implausible> {
+    pub fn check_position(&self, p: S::Task) -> Result<(), Implausible> {
         check_workspace(p, self.limits.workspace_min, self.limits.workspace_max)
     }
 }

@@ -4,6 +4,7 @@
 
 use std::io;
 
+use crate::axes::{AxisRecord, AXIS_COLUMNS};
 use crate::record::{Record, COLUMNS};
 use crate::scene::{SceneRecord, SCENE_COLUMNS};
 
@@ -67,10 +68,24 @@ impl RowEncoder {
 
     /// The header line of a run in a scene: [`COLUMNS`], then [`SCENE_COLUMNS`].
     pub fn scene_header(&mut self) -> io::Result<&[u8]> {
+        self.header_with(true, false)
+    }
+
+    /// One line of a run in a scene: the record's columns, then the scene's.
+    pub fn encode_scene(&mut self, r: &Record, s: &SceneRecord) -> io::Result<&[u8]> {
+        self.encode_with(r, Some(s), None)
+    }
+
+    /// The header line of a log with the optional blocks: [`COLUMNS`], then
+    /// [`SCENE_COLUMNS`] (`scene`), then [`AXIS_COLUMNS`] (`axes`: a device of more than
+    /// two task axes or brakes).
+    pub fn header_with(&mut self, scene: bool, axes: bool) -> io::Result<&[u8]> {
         let start = self.start();
+        let none: &[&str] = &[];
         let header: Vec<&str> = COLUMNS
             .iter()
-            .chain(SCENE_COLUMNS.iter())
+            .chain(if scene { &SCENE_COLUMNS[..] } else { none })
+            .chain(if axes { &AXIS_COLUMNS[..] } else { none })
             .copied()
             .collect();
         self.csv.write_record(&header)?;
@@ -78,10 +93,22 @@ impl RowEncoder {
         Ok(self.csv.get_ref().get(start..).unwrap_or_default())
     }
 
-    /// One line of a run in a scene: the record's columns, then the scene's.
-    pub fn encode_scene(&mut self, r: &Record, s: &SceneRecord) -> io::Result<&[u8]> {
+    /// One line of [`RowEncoder::header_with`]'s log: the record's columns, then the
+    /// scene's and the axes' where given (give the same blocks on every line).
+    pub fn encode_with(
+        &mut self,
+        r: &Record,
+        scene: Option<&SceneRecord>,
+        axes: Option<&AxisRecord>,
+    ) -> io::Result<&[u8]> {
         let start = self.start();
-        self.csv.serialize((r, s)).map_err(io::Error::from)?;
+        match (scene, axes) {
+            (None, None) => self.csv.serialize(r),
+            (Some(s), None) => self.csv.serialize((r, s)),
+            (None, Some(a)) => self.csv.serialize((r, a)),
+            (Some(s), Some(a)) => self.csv.serialize((r, s, a)),
+        }
+        .map_err(io::Error::from)?;
         self.csv.flush()?;
         Ok(self.csv.get_ref().get(start..).unwrap_or_default())
     }

@@ -58,6 +58,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+mod axes;
 pub mod columns;
 mod encoder;
 pub mod field;
@@ -68,6 +69,7 @@ mod scene;
 mod tick;
 mod writer;
 
+pub use axes::{component, AxisRecord, AXIS_COLUMNS};
 pub use columns::{Column, Columns};
 pub use encoder::RowEncoder;
 pub use reader::{ReadError, RecordReader};

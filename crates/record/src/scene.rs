@@ -33,13 +33,15 @@ pub struct SceneRecord {
 
 impl SceneRecord {
     /// The columns of a scene's report ([`hapbrake_core::Environment::scene_report`]).
-    pub fn of(r: &hapbrake_core::scene::SceneReport) -> SceneRecord {
+    pub fn of<V: hapbrake_core::vector::Vector>(
+        r: &hapbrake_core::scene::SceneReport<V>,
+    ) -> SceneRecord {
         let c = &r.contact;
         SceneRecord {
             contacts: u8::try_from(c.ids().len()).unwrap_or(u8::MAX),
             contact_id: c.first().map(|id| id.0),
-            proxy_x: c.proxy.x,
-            proxy_y: c.proxy.y,
+            proxy_x: crate::component(c.proxy, 0),
+            proxy_y: crate::component(c.proxy, 1),
             scene_depth_m: if r.depth.is_finite() {
                 f64::from(r.depth)
             } else {

@@ -3,9 +3,10 @@
 //! and the real-time loop's logger) and the simulator's ([`SimColumns`], which only a
 //! simulated device knows: the true state, the brakes as they acted, the hand).
 
+use hapbrake_core::shape::Shape;
 use hapbrake_core::{Sensors, TickOutput};
 
-use crate::Record;
+use crate::{component, Record};
 
 impl Record {
     /// The columns of one controller tick: what it measured (`sensors`) and computed
@@ -14,32 +15,44 @@ impl Record {
     /// The time, the torques acting, the hand force, the contact flag, the simulator's
     /// truth and the loop's timing are left unknown for the writer to fill.
     pub fn controller(sensors: &Sensors, out: &TickOutput, tau_vec_sat2: f32) -> Record {
+        Record::controller_of(sensors, out, tau_vec_sat2)
+    }
+
+    /// [`Record::controller`] for a device of any shape `S`: task axis `i` in `x`/`y`,
+    /// brake `i` in the columns numbered `i + 1`, empty for the axes and brakes the device
+    /// does not have (a knob: `y`, `q2`, … empty); a third axis and brakes 3 and 4 are
+    /// [`AxisRecord`](crate::AxisRecord)'s.
+    pub fn controller_of<S: Shape>(
+        sensors: &Sensors<S>,
+        out: &TickOutput<S>,
+        tau_vec_sat2: f32,
+    ) -> Record {
         Record {
-            x: out.position.x,
-            y: out.position.y,
-            vx: out.velocity.x,
-            vy: out.velocity.y,
-            q1: sensors.q.x,
-            q2: sensors.q.y,
-            qdot1: sensors.qdot.x,
-            qdot2: sensors.qdot.y,
-            fve_x: out.f_ve.x,
-            fve_y: out.f_ve.y,
-            fvec_x: out.f_vec.x,
-            fvec_y: out.f_vec.y,
+            x: component(out.position, 0),
+            y: component(out.position, 1),
+            vx: component(out.velocity, 0),
+            vy: component(out.velocity, 1),
+            q1: component(sensors.q, 0),
+            q2: component(sensors.q, 1),
+            qdot1: component(sensors.qdot, 0),
+            qdot2: component(sensors.qdot, 1),
+            fve_x: component(out.f_ve, 0),
+            fve_y: component(out.f_ve, 1),
+            fvec_x: component(out.f_vec, 0),
+            fvec_y: component(out.f_vec, 1),
             alpha: out.alpha,
             energy: out.energy,
             energy_n: out.energy_n,
             region: out.region,
             gamma_deg: out.gamma.map_or(f64::NAN, |g| f64::from(g).to_degrees()),
             ve_contact: out.contact.in_contact,
-            tau_vec1: out.tau_vec.x,
-            tau_vec2: out.tau_vec.y,
+            tau_vec1: component(out.tau_vec, 0),
+            tau_vec2: component(out.tau_vec, 1),
             tau_vec_sat2,
-            tau_alpha1: out.tau_alpha.x,
-            tau_alpha2: out.tau_alpha.y,
-            tau_cmd1: out.tau_cmd.x,
-            tau_cmd2: out.tau_cmd.y,
+            tau_alpha1: component(out.tau_alpha, 0),
+            tau_alpha2: component(out.tau_alpha, 1),
+            tau_cmd1: component(out.tau_cmd, 0),
+            tau_cmd2: component(out.tau_cmd, 1),
             fault: out.fault.is_some(),
             max_outward_m: out.max_outward_m,
             tick: out.tick,

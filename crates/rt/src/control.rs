@@ -47,11 +47,12 @@
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use hapbrake_core::fme::saturate;
 use hapbrake_core::guard::{GuardAction, GuardConfig, GuardStats, PassivityGuard};
+use hapbrake_core::shape::{Planar, Shape};
+use hapbrake_core::vector::Vector;
 use hapbrake_core::{
     BrakeCommand, Controller, Device, DeviceError, Environment, ErrorKind, Kinematics, SensorSet,
-    TickOutput, Vec2,
+    TickOutput,
 };
 use hapbrake_record::SimColumns;
 use serde::{Deserialize, Serialize};
@@ -132,9 +133,10 @@ impl OnLogError {
     }
 }
 
-/// Parameters of the loop.
+/// Parameters of the loop, for a device of shape `S` (the paper's [`Planar`] unless
+/// named: the workspace box and the guard's deadbands are per task axis and per brake).
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct LoopParams {
+pub struct LoopParams<S: Shape = Planar> {
     /// The period T, ns.
     pub period_ns: u64,
     /// Stop (completed) after this many ticks; `None`: until the stop flag.
@@ -142,10 +144,10 @@ pub struct LoopParams {
     /// Absolute or relative deadlines.
     pub schedule: Schedule,
     /// Safety bounds.
-    pub limits: SafetyLimits,
+    pub limits: SafetyLimits<S::Task>,
     /// The passivity guard (core's `PassivityGuard`): `None` off; in `Monitor` mode it
     /// counts brake-power and energy violations, in `Release` mode a violation is a fault.
-    pub guard: Option<GuardConfig>,
+    pub guard: Option<GuardConfig<S::Joint>>,
     /// What a stall of the host is and what follows it.
     pub stall: StallPolicy,
     /// Whether a failed log ends the run.
@@ -209,7 +211,7 @@ impl ExitReason {
 
 /// What the loop did.
 #[derive(Debug)]
-pub struct LoopOutcome<E> {
+pub struct LoopOutcome<E, S: Shape = Planar> {
     /// Why it ended.
     pub reason: ExitReason,
     /// The device error, when `reason` is a device fault.
@@ -227,7 +229,7 @@ pub struct LoopOutcome<E> {
     /// The wake-up of the last tick, ns (clock time).
     pub last_wake_ns: u64,
     /// The last tick's controller output.
-    pub last: Option<TickOutput>,
+    pub last: Option<TickOutput<S>>,
     /// Minimum normal energy seen, J.
     pub min_energy_n: f32,
     /// Minimum energy seen, J.
@@ -247,7 +249,7 @@ pub struct LoopOutcome<E> {
     pub lockstep_device: bool,
 }
 
-impl<E> LoopOutcome<E> {
+impl<E, S: Shape> LoopOutcome<E, S> {
     /// The share of the ticks from the first contact on with the handle inside the wall
     /// (`None`: it never was), as `hapbrake sim` reports `contact_fraction`.
     pub fn contact_fraction(&self) -> Option<f64> {
@@ -297,11 +299,11 @@ pub fn no_truth<D: ?Sized>(_: &D) -> Option<SimColumns> {
 }
 
 /// The torque actually written by a command, N·m.
-fn written_torque(c: &BrakeCommand) -> Vec2 {
+fn written_torque<J: Vector>(c: &BrakeCommand<J>) -> J {
     if c.enable {
         c.torque
     } else {
-        Vec2::ZERO
+        J::ZERO
     }
 }
 
@@ -315,17 +317,17 @@ pub fn run_loop<D, C, K, E, T>(
     dev: &mut D,
     ctrl: &mut Controller<K, E>,
     clock: &mut C,
-    params: &LoopParams,
+    params: &LoopParams<K::Shape>,
     stop: &AtomicBool,
-    tx: &mut TelemetryTx,
+    tx: &mut TelemetryTx<K::Shape>,
     stats: &mut TimingStats,
     truth: T,
-) -> LoopOutcome<D::Error>
+) -> LoopOutcome<D::Error, K::Shape>
 where
-    D: Device,
+    D: Device<K::Shape>,
     C: Clock,
-    K: Kinematics<Shape = hapbrake_core::Planar>,
-    E: Environment<Task = hapbrake_core::Vec2>,
+    K: Kinematics,
+    E: Environment<Task = <K::Shape as Shape>::Task>,
     T: FnMut(&D) -> Option<SimColumns>,
 {
     run_loop_with(
@@ -351,20 +353,20 @@ pub fn run_loop_with<D, C, K, E, T, I>(
     dev: &mut D,
     ctrl: &mut Controller<K, E>,
     clock: &mut C,
-    params: &LoopParams,
+    params: &LoopParams<K::Shape>,
     stop: &AtomicBool,
-    tx: &mut TelemetryTx,
+    tx: &mut TelemetryTx<K::Shape>,
     stats: &mut TimingStats,
     mut truth: T,
     input: &mut I,
-) -> LoopOutcome<D::Error>
+) -> LoopOutcome<D::Error, K::Shape>
 where
-    D: Device,
+    D: Device<K::Shape>,
     C: Clock,
-    K: Kinematics<Shape = hapbrake_core::Planar>,
-    E: Environment<Task = hapbrake_core::Vec2>,
+    K: Kinematics,
+    E: Environment<Task = <K::Shape as Shape>::Task>,
     T: FnMut(&D) -> Option<SimColumns>,
-    I: TickInput<E> + ?Sized,
+    I: TickInput<E, K::Shape> + ?Sized,
 {
     let period = params.period_ns.max(1);
     let mut safety = SafetyMonitor::new(params.limits);
@@ -482,7 +484,7 @@ where
         // output then says so, as the passivity guard's release does (`tau_cmd` 0)
         if fault.is_some() || stale {
             out.command = BrakeCommand::RELEASE;
-            out.tau_cmd = Vec2::ZERO;
+            out.tau_cmd = Vector::ZERO;
         }
         let command = out.command;
         // write
@@ -506,7 +508,10 @@ where
         // a scene's held contacts and the handle's depth in it (the true handle's when the
         // device knows it): a few dot products per shape
         let at = sim.as_ref().map_or(out.position, |c| {
-            Vec2::new(c.true_x as f32, c.true_y as f32)
+            Vector::from_fn(|i| match i {
+                0 => c.true_x as f32,
+                _ => c.true_y as f32,
+            })
         });
         let scene = ctrl.environment().scene_report(at);
         let contact = match (&sim, &scene) {
@@ -532,13 +537,18 @@ where
             sensors,
             out,
             contact,
-            tau_vec_sat2: saturate(out.tau_vec, ctrl.config().torque_limit).y,
+            // brake 2's (a 1-brake device has none: unknown, not 0)
+            tau_vec_sat2: if <K::Shape as Shape>::BRAKES >= 2 {
+                <K::Shape as Shape>::saturate(out.tau_vec, ctrl.config().torque_limit).get(1)
+            } else {
+                f32::NAN
+            },
             sim,
             scene,
             tau: if written.is_ok() {
                 written_torque(&command)
             } else {
-                Vec2::ZERO
+                Vector::ZERO
             },
             lateness_ns: lateness,
             read_ns: t1 - t0,

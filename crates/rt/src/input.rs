@@ -14,12 +14,14 @@
 //! [`NoInput`] is the loop without one (every run but `hapbrake run --ve`): its calls are
 //! empty and inlined away, so the loop's results and its instructions are what they were.
 
+use hapbrake_core::shape::{Planar, Shape};
 use hapbrake_core::TickOutput;
 
 use crate::safety::Fault;
 
-/// What the loop takes in at each tick boundary (see the module docs).
-pub trait TickInput<E> {
+/// What the loop takes in at each tick boundary (see the module docs), for a controller
+/// of environment `E` on a device of shape `S` (the paper's [`Planar`] unless named).
+pub trait TickInput<E, S: Shape = Planar> {
     /// Before tick `tick` (the index its step will carry, the log's `tick`) steps, at the
     /// loop clock's `now_ns` (its wake-up; `CLOCK_MONOTONIC` for the real clocks):
     /// apply what arrived to `env`. `Err`: release the brakes and end the run with the
@@ -28,29 +30,29 @@ pub trait TickInput<E> {
 
     /// After the tick's step (its output: `ve_updated` says whether it sampled the
     /// environment).
-    fn after_step(&mut self, out: &TickOutput);
+    fn after_step(&mut self, out: &TickOutput<S>);
 }
 
 /// No input: the loop as it always was.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct NoInput;
 
-impl<E> TickInput<E> for NoInput {
+impl<E, S: Shape> TickInput<E, S> for NoInput {
     #[inline(always)]
     fn before_step(&mut self, _: &mut E, _: u64, _: u64) -> Result<(), Fault> {
         Ok(())
     }
     #[inline(always)]
-    fn after_step(&mut self, _: &TickOutput) {}
+    fn after_step(&mut self, _: &TickOutput<S>) {}
 }
 
-impl<E, I: TickInput<E> + ?Sized> TickInput<E> for &mut I {
+impl<E, S: Shape, I: TickInput<E, S> + ?Sized> TickInput<E, S> for &mut I {
     #[inline(always)]
     fn before_step(&mut self, env: &mut E, tick: u64, now_ns: u64) -> Result<(), Fault> {
         (**self).before_step(env, tick, now_ns)
     }
     #[inline(always)]
-    fn after_step(&mut self, out: &TickOutput) {
+    fn after_step(&mut self, out: &TickOutput<S>) {
         (**self).after_step(out)
     }
 }

@@ -27,6 +27,7 @@ use std::sync::Arc;
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
+use hapbrake_core::shape::{Planar, Shape};
 use hapbrake_core::{
     BrakeCommand, Controller, Device, DeviceInfo, Environment, Kinematics, Sensors,
 };
@@ -77,19 +78,38 @@ pub enum ClockKind {
     Lockstep,
 }
 
-/// What the device must match (from the configuration's `[brakes]` and `[encoders]`).
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// What the device must match (from the configuration's `[brakes]` and `[encoders]`, or a
+/// device description's `[[brake]]` tables): one entry per brake, the count the device
+/// must have.
+#[derive(Clone, Debug, PartialEq)]
 pub struct DeviceExpectation {
-    /// The configured brake torque limits, N·m; the device's must not be lower.
-    pub torque_limit: [f64; 2],
-    /// The configured encoder resolutions, counts/rev (a device reporting 0 is not checked).
-    pub counts_per_rev: [u32; 2],
+    /// The configured brake torque limits, N·m (N for a linear brake); the device's must
+    /// not be lower.
+    pub torque_limit: Vec<f64>,
+    /// The configured encoder resolutions, counts/rev (per m for a linear brake; a device
+    /// reporting 0 is not checked).
+    pub counts_per_rev: Vec<u32>,
+    /// The device description the values come from (its path, for the messages), `None`
+    /// for the configuration's planar `[brakes]` and `[encoders]`.
+    pub description: Option<String>,
+}
+
+impl DeviceExpectation {
+    /// The paper's planar device's expectation: two brakes from `[brakes]` and
+    /// `[encoders]`.
+    pub fn planar(torque_limit: [f64; 2], counts_per_rev: [u32; 2]) -> Self {
+        DeviceExpectation {
+            torque_limit: torque_limit.to_vec(),
+            counts_per_rev: counts_per_rev.to_vec(),
+            description: None,
+        }
+    }
 }
 
 /// Everything a run needs besides the device and the controller.
-pub struct RunConfig {
+pub struct RunConfig<S: Shape = Planar> {
     /// The loop: period, ticks, schedule, safety bounds, passivity guard.
-    pub params: LoopParams,
+    pub params: LoopParams<S>,
     /// The clock it sleeps on.
     pub clock: ClockKind,
     /// The real-time requests (`None`: ask for nothing, e.g. `--no-rt`).
@@ -114,13 +134,13 @@ pub struct RunConfig {
 
 /// What a run did ([`RunReport::summary`] for the reportable part).
 #[derive(Debug)]
-pub struct RunReport<E> {
+pub struct RunReport<E, S: Shape = Planar> {
     /// The loop's parameters.
-    pub params: LoopParams,
+    pub params: LoopParams<S>,
     /// The clock it slept on.
     pub clock: ClockKind,
     /// The session: why it ended, the device, the loop's outcome.
-    pub session: SessionReport<E>,
+    pub session: SessionReport<E, S>,
     /// The timing histograms.
     pub stats: TimingStats,
     /// What the real-time setup obtained (default when nothing was asked).
@@ -137,11 +157,11 @@ pub struct RunReport<E> {
 
 /// A run that is set up (logger running, real-time settings in force on this thread) and
 /// ready to drive a device.
-pub struct Runner {
-    params: LoopParams,
+pub struct Runner<S: Shape = Planar> {
+    params: LoopParams<S>,
     clock: ClockKind,
     expect: DeviceExpectation,
-    tx: TelemetryTx,
+    tx: TelemetryTx<S>,
     dropped: Arc<AtomicU64>,
     progress: Arc<LogProgress>,
     logger: JoinHandle<LoggerReport>,
@@ -151,11 +171,11 @@ pub struct Runner {
     _rt_guard: RtGuard,
 }
 
-impl Runner {
+impl<S: Shape> Runner<S> {
     /// Allocate the telemetry, spawn the logger, then apply the real-time requests to the
     /// calling thread. Fails when the ring buffer does not fit the machine or the logger
     /// thread cannot be started.
-    pub fn start(cfg: RunConfig) -> Result<Runner, StartError> {
+    pub fn start(cfg: RunConfig<S>) -> Result<Runner<S>, StartError> {
         let (tx, consumer, dropped) = telemetry::try_channel(cfg.log_buffer)?;
         let progress = tx.progress();
         let mut opts = LoggerOptions::new(cfg.log, dropped.clone(), &tx);
@@ -198,11 +218,11 @@ impl Runner {
         ctrl: &mut Controller<K, E>,
         stop: &AtomicBool,
         truth: T,
-    ) -> RunReport<D::Error>
+    ) -> RunReport<D::Error, S>
     where
-        D: Device,
-        K: Kinematics<Shape = hapbrake_core::Planar>,
-        E: Environment<Task = hapbrake_core::Vec2>,
+        D: Device<S>,
+        K: Kinematics<Shape = S>,
+        E: Environment<Task = S::Task>,
         T: FnMut(&D) -> Option<SimColumns>,
     {
         self.run_with(dev, ctrl, stop, truth, &mut NoInput)
@@ -217,17 +237,16 @@ impl Runner {
         stop: &AtomicBool,
         mut truth: T,
         input: &mut I,
-    ) -> RunReport<D::Error>
+    ) -> RunReport<D::Error, S>
     where
-        D: Device,
-        K: Kinematics<Shape = hapbrake_core::Planar>,
-        E: Environment<Task = hapbrake_core::Vec2>,
+        D: Device<S>,
+        K: Kinematics<Shape = S>,
+        E: Environment<Task = S::Task>,
         T: FnMut(&D) -> Option<SimColumns>,
-        I: TickInput<E> + ?Sized,
+        I: TickInput<E, S> + ?Sized,
     {
-        let expect = self.expect;
-        let check =
-            |info: &DeviceInfo| check_device(info, expect.torque_limit, expect.counts_per_rev);
+        let expect = self.expect.clone();
+        let check = |info: &DeviceInfo| check_device(info, &expect);
         let wall = Instant::now();
         let mut dev = ConfirmRelease {
             dev,
@@ -318,7 +337,7 @@ struct ConfirmRelease<'a, D> {
     wait_interrupt: Option<Arc<AtomicBool>>,
 }
 
-impl<D: Device> Device for ConfirmRelease<'_, D> {
+impl<S: Shape, D: Device<S>> Device<S> for ConfirmRelease<'_, D> {
     type Error = D::Error;
     fn configure(&mut self) -> Result<DeviceInfo, D::Error> {
         self.dev.configure()
@@ -326,10 +345,10 @@ impl<D: Device> Device for ConfirmRelease<'_, D> {
     fn activate(&mut self) -> Result<(), D::Error> {
         self.dev.activate()
     }
-    fn read(&mut self) -> Result<Sensors, D::Error> {
+    fn read(&mut self) -> Result<Sensors<S>, D::Error> {
         self.dev.read()
     }
-    fn write(&mut self, command: &BrakeCommand) -> Result<(), D::Error> {
+    fn write(&mut self, command: &BrakeCommand<S::Joint>) -> Result<(), D::Error> {
         self.dev.write(command)
     }
     fn deactivate(&mut self) -> Result<(), D::Error> {

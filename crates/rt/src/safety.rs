@@ -10,15 +10,21 @@
 
 use hapbrake_core::guard::Violation;
 use hapbrake_core::plausibility::{Implausible, Plausibility, PlausibilityLimits};
+use hapbrake_core::shape::{Planar, Shape};
+use hapbrake_core::vector::Vector;
 use hapbrake_core::{ErrorKind, SensorSet, Sensors, StepFault, TickOutput, Vec2};
 
 /// Bounds of the safety checks (the `[loop]` table of the configuration).
+///
+/// Generic over the task-space vector `T` (`Vec2` for the paper's planar devices; `f32`
+/// for a knob or slider, whose workspace is an interval, rad or m; `Vec3` for a spatial
+/// arm).
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct SafetyLimits {
-    /// Lower corner of the allowed handle positions, m.
-    pub workspace_min: Vec2,
-    /// Upper corner of the allowed handle positions, m.
-    pub workspace_max: Vec2,
+pub struct SafetyLimits<T: Vector = Vec2> {
+    /// Lower corner of the allowed handle positions, m (rad for a knob).
+    pub workspace_min: T,
+    /// Upper corner of the allowed handle positions, m (rad for a knob).
+    pub workspace_max: T,
     /// Largest plausible change of a brake-shaft angle in one tick, rad.
     pub max_q_jump_rad: f32,
     /// Largest plausible brake-shaft speed, rad/s.
@@ -27,9 +33,9 @@ pub struct SafetyLimits {
     pub max_consecutive_misses: u32,
 }
 
-impl SafetyLimits {
+impl<T: Vector> SafetyLimits<T> {
     /// The sensor bounds, as core's plausibility checks take them.
-    pub fn plausibility(&self) -> PlausibilityLimits {
+    pub fn plausibility(&self) -> PlausibilityLimits<T> {
         PlausibilityLimits {
             workspace_min: self.workspace_min,
             workspace_max: self.workspace_max,
@@ -168,11 +174,23 @@ impl std::fmt::Display for Fault {
                 "brake-shaft speed qdot{} = {qdot_rad_s} rad/s is beyond the physical bound (loop.max_qdot_rad_s = {limit_rad_s} rad/s)",
                 joint + 1
             ),
-            Fault::Implausible(Implausible::Workspace { position }) => write!(
-                f,
-                "the handle left the workspace at ({}, {}) m (loop.workspace_min/max)",
-                position.x, position.y
-            ),
+            Fault::Implausible(Implausible::Workspace { position, dof }) => {
+                let [x, y, z] = *position;
+                match dof {
+                    1 => write!(
+                        f,
+                        "the handle left the workspace at {x} (loop.workspace_min/max)"
+                    ),
+                    3 => write!(
+                        f,
+                        "the handle left the workspace at ({x}, {y}, {z}) m (loop.workspace_min/max)"
+                    ),
+                    _ => write!(
+                        f,
+                        "the handle left the workspace at ({x}, {y}) m (loop.workspace_min/max)"
+                    ),
+                }
+            }
             Fault::Implausible(Implausible::TimeBackwards { from_us, to_us }) => write!(
                 f,
                 "the device's clock ran backwards by {} µs (from {from_us} to {to_us} µs): its velocities cannot be trusted; check the device's firmware",
@@ -226,30 +244,30 @@ impl std::fmt::Display for Fault {
 
 /// The per-tick safety checks.
 #[derive(Clone, Debug)]
-pub struct SafetyMonitor {
-    limits: SafetyLimits,
-    sensors: Plausibility,
+pub struct SafetyMonitor<S: Shape = Planar> {
+    limits: SafetyLimits<S::Task>,
+    sensors: Plausibility<S>,
     consecutive_misses: u32,
 }
 
-impl SafetyMonitor {
+impl<S: Shape> SafetyMonitor<S> {
     /// A monitor with no history.
-    pub fn new(limits: SafetyLimits) -> Self {
+    pub fn new(limits: SafetyLimits<S::Task>) -> Self {
         SafetyMonitor {
             limits,
-            sensors: Plausibility::new(limits.plausibility()),
+            sensors: Plausibility::of_shape(limits.plausibility()),
             consecutive_misses: 0,
         }
     }
 
     /// The limits.
-    pub fn limits(&self) -> &SafetyLimits {
+    pub fn limits(&self) -> &SafetyLimits<S::Task> {
         &self.limits
     }
 
     /// Require the sensors in `declared` on every tick (the device's declaration).
     pub fn declare(&mut self, declared: SensorSet) {
-        self.sensors = Plausibility::new(self.limits.plausibility()).with_declared(declared);
+        self.sensors = Plausibility::of_shape(self.limits.plausibility()).with_declared(declared);
     }
 
     /// After a stall of the host: forget the previous angles (a large real motion across
@@ -259,12 +277,12 @@ impl SafetyMonitor {
     }
 
     /// Check one tick's sensors before the controller runs.
-    pub fn check_sensors(&mut self, s: &Sensors) -> Result<(), Fault> {
+    pub fn check_sensors(&mut self, s: &Sensors<S>) -> Result<(), Fault> {
         self.sensors.check_sensors(s).map_err(Fault::Implausible)
     }
 
     /// Check the controller's output: core's faults and the workspace.
-    pub fn check_output(&self, out: &TickOutput) -> Result<(), Fault> {
+    pub fn check_output(&self, out: &TickOutput<S>) -> Result<(), Fault> {
         match out.fault {
             Some(StepFault::NonFiniteSensor) => {
                 return Err(Fault::Implausible(Implausible::NotFinite))
@@ -300,7 +318,7 @@ mod tests {
 
     #[test]
     fn sensor_faults_come_from_core_with_their_labels() {
-        let mut m = SafetyMonitor::new(SafetyLimits::default());
+        let mut m: SafetyMonitor = SafetyMonitor::new(SafetyLimits::default());
         let at = |q| Sensors {
             q,
             ..Sensors::default()
@@ -320,7 +338,7 @@ mod tests {
 
     #[test]
     fn workspace_and_core_faults() {
-        let m = SafetyMonitor::new(SafetyLimits::default());
+        let m: SafetyMonitor = SafetyMonitor::new(SafetyLimits::default());
         let mut out = TickOutput {
             position: Vec2::new(0.1, 0.2),
             ..TickOutput::default()
@@ -340,7 +358,7 @@ mod tests {
 
     #[test]
     fn consecutive_misses() {
-        let mut m = SafetyMonitor::new(SafetyLimits {
+        let mut m: SafetyMonitor = SafetyMonitor::new(SafetyLimits {
             max_consecutive_misses: 3,
             ..SafetyLimits::default()
         });

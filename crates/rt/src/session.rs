@@ -14,6 +14,7 @@
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
+use hapbrake_core::shape::{Planar, Shape};
 use hapbrake_core::{
     BrakeCommand, Controller, Device, DeviceError, DeviceInfo, Environment, ErrorKind, Kinematics,
 };
@@ -22,6 +23,7 @@ use hapbrake_record::SimColumns;
 use crate::clock::Clock;
 use crate::control::{run_loop_with, ExitReason, LoopOutcome, LoopParams};
 use crate::input::{NoInput, TickInput};
+use crate::runner::DeviceExpectation;
 use crate::safety::{Fault, Phase};
 use crate::stats::TimingStats;
 use crate::telemetry::TelemetryTx;
@@ -56,7 +58,7 @@ impl State {
 
 /// What a session did.
 #[derive(Debug)]
-pub struct SessionReport<E> {
+pub struct SessionReport<E, S: Shape = Planar> {
     /// Why it ended.
     pub reason: ExitReason,
     /// The furthest state reached before deactivation.
@@ -70,7 +72,7 @@ pub struct SessionReport<E> {
     /// A failure of the final `deactivate` (the session's result stands).
     pub deactivate_error: Option<E>,
     /// The loop's results (`None` when the loop never ran).
-    pub outcome: Option<LoopOutcome<E>>,
+    pub outcome: Option<LoopOutcome<E, S>>,
 }
 
 /// Configure, check, activate, run and deactivate `dev`.
@@ -84,18 +86,18 @@ pub fn run_session<D, C, K, E, T>(
     dev: &mut D,
     ctrl: &mut Controller<K, E>,
     clock: &mut C,
-    params: &LoopParams,
+    params: &LoopParams<K::Shape>,
     stop: &AtomicBool,
-    tx: &mut TelemetryTx,
+    tx: &mut TelemetryTx<K::Shape>,
     stats: &mut TimingStats,
     check: impl FnOnce(&DeviceInfo) -> Result<(), String>,
     truth: T,
-) -> SessionReport<D::Error>
+) -> SessionReport<D::Error, K::Shape>
 where
-    D: Device,
+    D: Device<K::Shape>,
     C: Clock,
-    K: Kinematics<Shape = hapbrake_core::Planar>,
-    E: Environment<Task = hapbrake_core::Vec2>,
+    K: Kinematics,
+    E: Environment<Task = <K::Shape as Shape>::Task>,
     T: FnMut(&D) -> Option<SimColumns>,
 {
     run_session_with(
@@ -119,21 +121,21 @@ pub fn run_session_with<D, C, K, E, T, I>(
     dev: &mut D,
     ctrl: &mut Controller<K, E>,
     clock: &mut C,
-    params: &LoopParams,
+    params: &LoopParams<K::Shape>,
     stop: &AtomicBool,
-    tx: &mut TelemetryTx,
+    tx: &mut TelemetryTx<K::Shape>,
     stats: &mut TimingStats,
     check: impl FnOnce(&DeviceInfo) -> Result<(), String>,
     truth: T,
     input: &mut I,
-) -> SessionReport<D::Error>
+) -> SessionReport<D::Error, K::Shape>
 where
-    D: Device,
+    D: Device<K::Shape>,
     C: Clock,
-    K: Kinematics<Shape = hapbrake_core::Planar>,
-    E: Environment<Task = hapbrake_core::Vec2>,
+    K: Kinematics,
+    E: Environment<Task = <K::Shape as Shape>::Task>,
     T: FnMut(&D) -> Option<SimColumns>,
-    I: TickInput<E> + ?Sized,
+    I: TickInput<E, K::Shape> + ?Sized,
 {
     let mut r = SessionReport {
         reason: ExitReason::Completed,
@@ -194,7 +196,7 @@ where
         r.outcome = Some(o);
     }
     // Always leave the brakes released.
-    let _ = dev.write(&BrakeCommand::RELEASE);
+    let _ = dev.write(&BrakeCommand::<<K::Shape as Shape>::Joint>::RELEASE);
     if let Err(e) = dev.deactivate() {
         if matches!(
             r.reason,
@@ -215,31 +217,48 @@ where
     r
 }
 
-/// Compare a device's self-description with the configured brakes and encoders.
-pub fn check_device(
-    info: &DeviceInfo,
-    torque_limit: [f64; 2],
-    counts_per_rev: [u32; 2],
-) -> Result<(), String> {
-    if usize::from(info.brakes) != hapbrake_core::JOINTS {
-        return Err(format!(
-            "the device has {} brakes; hapbrake drives planar devices with {}",
-            info.brakes,
-            hapbrake_core::JOINTS
-        ));
+/// Compare a device's self-description with the configured brakes and encoders
+/// ([`DeviceExpectation`]: one entry per configured brake).
+pub fn check_device(info: &DeviceInfo, expect: &DeviceExpectation) -> Result<(), String> {
+    let n = expect.torque_limit.len();
+    let (limit_key, counts_key) = match &expect.description {
+        Some(_) => ("torque_limit", "counts_per_unit"),
+        None => ("brakes.torque_limit", "encoders.counts_per_rev"),
+    };
+    let key = |k: &str, i: usize| match &expect.description {
+        Some(file) => format!("{file}: [[brake]] {} {k}", i + 1),
+        None => format!("{k}[{i}]"),
+    };
+    if usize::from(info.brakes) != n {
+        return Err(match &expect.description {
+            None => format!(
+                "the device has {} brakes; the configuration describes a planar device with {n} (for another device give its description: --device FILE, docs/devices.md)",
+                info.brakes
+            ),
+            Some(file) => format!(
+                "the device has {} brakes; {file} describes {n} ([[brake]] tables): describe the device that is connected",
+                info.brakes
+            ),
+        });
     }
-    for i in 0..2 {
-        let dev_limit = f64::from(info.torque_limit[i]);
-        if torque_limit[i] > dev_limit * (1.0 + 1e-6) {
+    for (i, (&limit, &counts)) in expect
+        .torque_limit
+        .iter()
+        .zip(&expect.counts_per_rev)
+        .enumerate()
+    {
+        let dev_limit = f64::from(info.torque_limit.get(i).copied().unwrap_or(0.0));
+        if limit > dev_limit * (1.0 + 1e-6) {
             return Err(format!(
-                "brakes.torque_limit[{i}] = {} N·m exceeds the device's limit of {dev_limit} N·m",
-                torque_limit[i]
+                "{} = {limit} N·m exceeds the device's limit of {dev_limit} N·m",
+                key(limit_key, i)
             ));
         }
-        if info.counts_per_rev[i] != 0 && info.counts_per_rev[i] != counts_per_rev[i] {
+        let dev_counts = info.counts_per_rev.get(i).copied().unwrap_or(0);
+        if dev_counts != 0 && dev_counts != counts {
             return Err(format!(
-                "encoders.counts_per_rev[{i}] = {} but the device reports {}",
-                counts_per_rev[i], info.counts_per_rev[i]
+                "{} = {counts} but the device reports {dev_counts}",
+                key(counts_key, i)
             ));
         }
     }

@@ -10,6 +10,7 @@
 use std::fmt;
 
 use hapbrake_core::guard::GuardAction;
+use hapbrake_core::shape::Shape;
 use hapbrake_core::ErrorKind;
 
 use serde::Serialize;
@@ -143,7 +144,7 @@ fn finite(v: f32) -> Option<f32> {
     v.is_finite().then_some(v)
 }
 
-impl<E> RunReport<E> {
+impl<E, S: Shape> RunReport<E, S> {
     /// The summary of this run.
     pub fn summary(&self) -> RunSummary {
         let r = &self.session;
@@ -219,7 +220,7 @@ impl<E> RunReport<E> {
     }
 }
 
-impl<E: fmt::Display> RunReport<E> {
+impl<E: fmt::Display, S: Shape> RunReport<E, S> {
     /// Why the run did not complete, in one line naming `backend` (`sim`,
     /// `serial:/dev/ttyACM0`, …: the name it prints as; `None` when it
     /// completed cleanly): the fault and the device's error, the tick, that the brakes
@@ -297,7 +298,7 @@ impl<E: fmt::Display> RunReport<E> {
     }
 }
 
-impl<E> RunReport<E> {
+impl<E, S: Shape> RunReport<E, S> {
     /// What went wrong with the log at `path`, in one clause naming the file (`None` when
     /// nothing did): a write error (and whether the file was cut back to its last whole
     /// row, and what `on_log_error`, `loop.on_log_error`, did), or a sink that stalled.

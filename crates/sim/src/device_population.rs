@@ -333,6 +333,76 @@ impl SimVisitor for TakePlant {
     }
 }
 
+/// What `hapbrake run --device FILE` drives, typed by the device's model: the
+/// controller's kinematics and environment (the class's scenario, as [`plant`]'s hand
+/// meets it), its configuration ([`DeviceSim::controller_config`]) and the simulated
+/// device of the same member (`--backend sim`).
+pub struct Rig<K: Kinematics, E> {
+    /// Core's kinematics of the device.
+    pub kinematics: K,
+    /// The environment the controller renders (the class's wall, end stop or detents).
+    pub env: E,
+    /// The controller's configuration.
+    pub config: hapbrake_core::ControllerConfig<hapbrake_core::kinematics::JointOf<K>>,
+    /// ΔE_nd the configuration uses, J.
+    pub delta_e_nd: f64,
+    /// The class whose scenario this is.
+    pub class: DeviceClass,
+    /// The simulated device ([`plant`]'s).
+    pub plant: Box<dyn LockstepPlant>,
+}
+
+/// What to do with a [`Rig`] (a generic function over the device's types: the caller's
+/// loop, drivers and log, monomorphised per model).
+pub trait RigVisitor {
+    /// The result.
+    type Out;
+    /// Use the rig.
+    fn visit<K, E>(self, rig: Rig<K, E>) -> Self::Out
+    where
+        K: Kinematics + Copy,
+        E: Environment<Task = TaskOf<K>> + Copy;
+    /// The rig could not be built (`why`: one line).
+    fn failed(self, why: &str) -> Self::Out;
+}
+
+struct TakeRig<V> {
+    kind: ControllerKind,
+    rate: f64,
+    class: DeviceClass,
+    v: V,
+}
+
+impl<V: RigVisitor> SimVisitor for TakeRig<V> {
+    type Out = V::Out;
+    fn visit<K, B, Mc, E, const N: usize, const M: usize>(
+        self,
+        sim: &DeviceSim<'_, K, B, Mc, E, N, M>,
+    ) -> V::Out
+    where
+        K: Kinematics + Copy,
+        B: Body<N> + Clone + Send + 'static,
+        Mc: Mechanism<N, M> + Clone + Send + 'static,
+        E: Environment<Task = TaskOf<K>> + Copy,
+    {
+        let (config, delta_e_nd) = match sim.controller_config(self.kind, self.rate) {
+            Ok(c) => c,
+            Err(e) => return self.v.failed(&e),
+        };
+        self.v.visit(Rig {
+            kinematics: sim.kinematics,
+            env: sim.env,
+            config,
+            delta_e_nd,
+            class: self.class,
+            plant: Box::new(DevicePlant::new(sim)),
+        })
+    }
+    fn failed(self, why: &str) -> V::Out {
+        self.v.failed(why)
+    }
+}
+
 /// The device `file` describes as a lockstep plant (`hapbrake emulate --device FILE`,
 /// [`crate::device_plant`]): the centre member of its first class (for a knob the end
 /// stop's, [`DeviceClass::of`]), with that scenario's hand and reference, which
@@ -347,6 +417,30 @@ pub fn plant(file: &DeviceFile) -> Result<Box<dyn LockstepPlant>, crate::SimErro
     };
     let m = draw(class, file, 0, 0, false);
     with_sim(&m, f64::INFINITY, TakePlant)
+}
+
+/// The [`Rig`] of the device `file` describes, for `kind` at `ve_rate_hz`: the centre
+/// member of its first class ([`plant`]'s), handed to `v`.
+pub fn rig<V: RigVisitor>(
+    file: &DeviceFile,
+    kind: ControllerKind,
+    ve_rate_hz: f64,
+    v: V,
+) -> V::Out {
+    let Some(class) = DeviceClass::of(file).and_then(|c| c.first().copied()) else {
+        return v.failed("no body for this model in the simulator yet");
+    };
+    let m = draw(class, file, 0, 0, false);
+    with_sim(
+        &m,
+        f64::INFINITY,
+        TakeRig {
+            kind,
+            rate: ve_rate_hz,
+            class,
+            v,
+        },
+    )
 }
 
 /// Run one member with `kind` at `rate` Hz.

@@ -264,14 +264,18 @@ where
         best
     }
 
-    /// Run `kind` at `ve_rate_hz` (dividing 1000).
-    pub fn run(&self, kind: ControllerKind, ve_rate_hz: f64) -> DeviceVerdict {
-        let mut v = DeviceVerdict::before_run(kind, ve_rate_hz);
+    /// The controller configuration of `kind` at `ve_rate_hz` (dividing 1000) on this
+    /// device, and ΔE_nd (J) it uses: the brakes' limits, resolutions and slowest lag,
+    /// a velocity deadband of 1.3 encoder steps per tick, the paper's 1 kHz. `Err` names
+    /// why ΔE_nd is undefined. One home: [`DeviceSim::run`] and `hapbrake run --device`.
+    pub fn controller_config(
+        &self,
+        kind: ControllerKind,
+        ve_rate_hz: f64,
+    ) -> Result<(ControllerConfig<JointOf<K>>, f64), String> {
         let Some(den) = self.delta_e_nd() else {
-            v.error = Some("ΔE_nd undefined at the start configuration".into());
-            return v;
+            return Err("ΔE_nd undefined at the start configuration".into());
         };
-        v.delta_e_nd = den;
         let res = JointOf::<K>::from_fn(|i| self.brakes[i].resolution as Real);
         let cfg = ControllerConfig {
             kind,
@@ -289,6 +293,20 @@ where
                 .fold(0.0f64, |m, b| m.max(b.time_constant_s))
                 as Real,
         };
+        Ok((cfg, den))
+    }
+
+    /// Run `kind` at `ve_rate_hz` (dividing 1000).
+    pub fn run(&self, kind: ControllerKind, ve_rate_hz: f64) -> DeviceVerdict {
+        let mut v = DeviceVerdict::before_run(kind, ve_rate_hz);
+        let (cfg, den) = match self.controller_config(kind, ve_rate_hz) {
+            Ok(c) => c,
+            Err(e) => {
+                v.error = Some(e);
+                return v;
+            }
+        };
+        v.delta_e_nd = den;
         let mut c = match Controller::new(self.kinematics, self.env, cfg) {
             Ok(c) => c,
             Err(e) => {

@@ -76,6 +76,7 @@ pub mod intent;
 pub mod mechanism;
 pub mod params;
 pub mod person;
+pub mod plant_device;
 pub mod population;
 pub mod pter_body;
 pub mod push;

@@ -59,6 +59,7 @@ mod peer_canopen;
 mod plot;
 mod probe;
 mod run_cli;
+mod run_device;
 mod subcommands;
 mod support;
 mod sweep;

@@ -8,11 +8,12 @@ use std::sync::Arc;
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
+use hapbrake_core::shape::Shape;
 use hapbrake_record::rows::{LogProgress, LogSink, RowWriter, CHUNK};
-use hapbrake_record::{Record, RowEncoder, SceneRecord};
+use hapbrake_record::{AxisRecord, Record, RowEncoder, SceneRecord};
 use rtrb::Consumer;
 
-use super::record::record;
+use super::record::{axis_record, record};
 use super::ring::{Sample, TelemetryTx};
 use super::status::Status;
 
@@ -59,7 +60,11 @@ pub struct LoggerOptions {
 impl LoggerOptions {
     /// Options with the status line enabled only if stderr is a terminal, reporting to
     /// `tx`'s progress.
-    pub fn new(csv: Option<Box<dyn LogSink>>, dropped: Arc<AtomicU64>, tx: &TelemetryTx) -> Self {
+    pub fn new<S: Shape>(
+        csv: Option<Box<dyn LogSink>>,
+        dropped: Arc<AtomicU64>,
+        tx: &TelemetryTx<S>,
+    ) -> Self {
         LoggerOptions {
             csv,
             status: io::stderr().is_terminal(),
@@ -91,8 +96,8 @@ pub struct LoggerReport {
 /// Start the logger thread. It drains `consumer` until the producer is dropped and the
 /// buffer is empty, then flushes the CSV and returns its report. The header is written
 /// at once, so that a sink that cannot be written is known before the loop brakes.
-pub fn spawn_logger(
-    mut consumer: Consumer<Sample>,
+pub fn spawn_logger<S: Shape>(
+    mut consumer: Consumer<Sample<S>>,
     mut opts: LoggerOptions,
 ) -> io::Result<JoinHandle<LoggerReport>> {
     std::thread::Builder::new()
@@ -105,12 +110,9 @@ pub fn spawn_logger(
                 .map(|w| RowWriter::new(w, opts.progress.clone()));
             let mut enc = RowEncoder::new();
             let scene = opts.scene;
+            let axes = AxisRecord::needed::<S>();
             if let Some(w) = csv.as_mut() {
-                let header = if scene {
-                    enc.scene_header()
-                } else {
-                    enc.header()
-                };
+                let header = enc.header_with(scene, axes);
                 match header {
                     Ok(line) => w.push_header(line),
                     Err(e) => w.fail(e),
@@ -135,15 +137,13 @@ pub fn spawn_logger(
                     if let (Some(w), Some(r)) =
                         (csv.as_mut().filter(|w| w.error().is_none()), rec.as_ref())
                     {
-                        let line = if scene {
-                            let sc = s
-                                .scene
+                        let sc = scene.then(|| {
+                            s.scene
                                 .as_ref()
-                                .map_or(SceneRecord::UNKNOWN, SceneRecord::of);
-                            enc.encode_scene(r, &sc)
-                        } else {
-                            enc.encode(r)
-                        };
+                                .map_or(SceneRecord::UNKNOWN, SceneRecord::of)
+                        });
+                        let ax = axes.then(|| axis_record(&s));
+                        let line = enc.encode_with(r, sc.as_ref(), ax.as_ref());
                         match line {
                             Ok(line) => w.push_row(line),
                             Err(e) => w.fail(e),

@@ -2,33 +2,53 @@
 //! controller's columns and the loop's timing, with the simulator's columns on the
 //! simulated device (see the module docs of [`crate::telemetry`]).
 
-use hapbrake_record::Record;
+use hapbrake_core::shape::Shape;
+use hapbrake_record::{component, AxisRecord, Record};
 
 use super::ring::Sample;
 
 /// A sample as the log's [`Record`]: the controller's columns, the loop's timing, and
 /// either the simulator's columns ([`Sample::sim`]) or what the loop knows of a real
 /// device (the wake-up time, the torque written, the force sensor, the measured contact).
-pub fn record(s: &Sample) -> Record {
+pub fn record<S: Shape>(s: &Sample<S>) -> Record {
     let us = |ns: u64| ns as f64 / 1e3;
+    let force = |i: usize| {
+        s.sensors
+            .hand_force
+            .map_or(f64::NAN, |f| component(f, i).into())
+    };
     let mut r = Record {
         t: s.t_ns as f64 / 1e9,
-        tau1: s.tau.x.into(),
-        tau2: s.tau.y.into(),
-        fh_x: s.sensors.hand_force.map_or(f64::NAN, |f| f.x.into()),
-        fh_y: s.sensors.hand_force.map_or(f64::NAN, |f| f.y.into()),
+        tau1: component(s.tau, 0).into(),
+        tau2: component(s.tau, 1).into(),
+        fh_x: force(0),
+        fh_y: force(1),
         contact: s.contact,
         lateness_us: us(s.lateness_ns),
         read_us: us(s.read_ns),
         step_us: us(s.step_ns),
         write_us: us(s.write_ns),
         missed: Some(s.missed),
-        ..Record::controller(&s.sensors, &s.out, s.tau_vec_sat2)
+        ..Record::controller_of(&s.sensors, &s.out, s.tau_vec_sat2)
     };
     if let Some(c) = &s.sim {
         c.apply(&mut r);
     }
     r
+}
+
+/// The sample's axis columns ([`AxisRecord`]): the third task axis and brakes 3 and 4,
+/// with the torques written and the force sensor's z.
+pub fn axis_record<S: Shape>(s: &Sample<S>) -> AxisRecord {
+    AxisRecord {
+        tau3: component(s.tau, 2).into(),
+        tau4: component(s.tau, 3).into(),
+        fh_z: s
+            .sensors
+            .hand_force
+            .map_or(f64::NAN, |f| component(f, 2).into()),
+        ..AxisRecord::controller(&s.sensors, &s.out)
+    }
 }
 
 #[cfg(test)]
@@ -41,7 +61,7 @@ mod tests {
     /// controller's `tau_vec_sat2` among them), the simulator's truth empty.
     #[test]
     fn a_sample_is_a_record() {
-        let mut s = Sample {
+        let mut s: Sample = Sample {
             t_ns: 2_000_000,
             lateness_ns: 12_345,
             missed: true,
@@ -75,7 +95,7 @@ mod tests {
     /// torques acting, the true hand force and contact, the truth.
     #[test]
     fn a_simulated_sample_is_the_simulators_row() {
-        let s = Sample {
+        let s: Sample = Sample {
             t_ns: 2_000_123,
             tau: Vec2::new(0.25, -0.5),
             contact: false,

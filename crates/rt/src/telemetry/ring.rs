@@ -7,20 +7,22 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 
 use hapbrake_core::scene::SceneReport;
-use hapbrake_core::{Sensors, TickOutput, Vec2};
+use hapbrake_core::shape::{Planar, Shape};
+use hapbrake_core::{Sensors, TickOutput};
 use hapbrake_record::rows::LogProgress;
 use hapbrake_record::SimColumns;
 use rtrb::{Consumer, Producer, RingBuffer};
 
-/// One tick's record, `Copy`, fixed size: what crosses the ring buffer.
+/// One tick's record, `Copy`, fixed size: what crosses the ring buffer, for a device of
+/// shape `S` (the paper's [`Planar`] unless named).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct Sample {
+pub struct Sample<S: Shape = Planar> {
     /// Time since the run's first deadline, ns.
     pub t_ns: u64,
     /// What the device measured.
-    pub sensors: Sensors,
+    pub sensors: Sensors<S>,
     /// What the controller computed.
-    pub out: TickOutput,
+    pub out: TickOutput<S>,
     /// τ_vec,2 after the torque limit, without α, N·m (the log's `tau_vec_sat2`).
     pub tau_vec_sat2: f32,
     /// The handle is inside the wall: the true handle when the device knows it
@@ -31,9 +33,9 @@ pub struct Sample {
     pub sim: Option<SimColumns>,
     /// In a scene: the held sample's proxy and contacts and the handle's depth (the
     /// true handle's when the device knows it) — the log's scene columns.
-    pub scene: Option<SceneReport>,
-    /// The torque written to the brakes, N·m (zero when released).
-    pub tau: Vec2,
+    pub scene: Option<SceneReport<S::Task>>,
+    /// The torque written to the brakes, N·m (zero when released), one per brake.
+    pub tau: S::Joint,
     /// Wake-up lateness against the deadline, ns.
     pub lateness_ns: u64,
     /// Duration of `Device::read`, ns.
@@ -48,18 +50,18 @@ pub struct Sample {
 
 /// The real-time side of the telemetry: a producer, a drop counter and the logger's
 /// progress.
-pub struct TelemetryTx {
-    producer: Producer<Sample>,
+pub struct TelemetryTx<S: Shape = Planar> {
+    producer: Producer<Sample<S>>,
     dropped: Arc<AtomicU64>,
     pushed: u64,
     progress: Arc<LogProgress>,
 }
 
-impl TelemetryTx {
+impl<S: Shape> TelemetryTx<S> {
     /// Hand one sample to the logger; never blocks, never allocates. Returns `false` (and
     /// counts the sample as dropped) when the buffer is full.
     #[inline]
-    pub fn push(&mut self, s: Sample) -> bool {
+    pub fn push(&mut self, s: Sample<S>) -> bool {
         match self.producer.push(s) {
             Ok(()) => {
                 self.pushed += 1;
@@ -114,7 +116,7 @@ impl std::fmt::Display for CapacityError {
             "loop.log_buffer = {} samples needs {} ({} B per sample), more than this machine allows: {}; use at most loop.log_buffer = {}",
             self.capacity,
             mib(self.bytes),
-            std::mem::size_of::<Sample>(),
+            self.bytes / (self.capacity.max(1) as u64),
             self.limit,
             self.max_capacity
         )
@@ -182,8 +184,8 @@ pub fn buffer_limit() -> Option<(u64, String)> {
 
 /// Whether a ring buffer of `capacity` samples fits the machine ([`buffer_limit`]), and
 /// the allocator grants it (probed with `try_reserve_exact`, then freed).
-pub fn check_capacity(capacity: usize) -> Result<(), CapacityError> {
-    let size = std::mem::size_of::<Sample>().max(1) as u64;
+pub fn check_capacity<S: Shape>(capacity: usize) -> Result<(), CapacityError> {
+    let size = std::mem::size_of::<Sample<S>>().max(1) as u64;
     let bytes = (capacity as u64).saturating_mul(size);
     if let Some((limit, why)) = buffer_limit() {
         if bytes > limit {
@@ -195,7 +197,7 @@ pub fn check_capacity(capacity: usize) -> Result<(), CapacityError> {
             });
         }
     }
-    let mut probe: Vec<Sample> = Vec::new();
+    let mut probe: Vec<Sample<S>> = Vec::new();
     if let Err(e) = probe.try_reserve_exact(capacity) {
         return Err(CapacityError {
             capacity,
@@ -209,17 +211,17 @@ pub fn check_capacity(capacity: usize) -> Result<(), CapacityError> {
 
 /// [`channel`] after [`check_capacity`]: `loop.log_buffer` too large for the machine is
 /// an error, not an abort.
-pub fn try_channel(
+pub fn try_channel<S: Shape>(
     capacity: usize,
-) -> Result<(TelemetryTx, Consumer<Sample>, Arc<AtomicU64>), CapacityError> {
-    check_capacity(capacity.max(1))?;
+) -> Result<(TelemetryTx<S>, Consumer<Sample<S>>, Arc<AtomicU64>), CapacityError> {
+    check_capacity::<S>(capacity.max(1))?;
     Ok(channel(capacity))
 }
 
 /// A ring buffer of `capacity` samples (allocated here, once): the real-time producer
 /// and the logger's consumer. Aborts if the allocation fails; [`try_channel`] checks
 /// first.
-pub fn channel(capacity: usize) -> (TelemetryTx, Consumer<Sample>, Arc<AtomicU64>) {
+pub fn channel<S: Shape>(capacity: usize) -> (TelemetryTx<S>, Consumer<Sample<S>>, Arc<AtomicU64>) {
     let (mut producer, mut consumer) = RingBuffer::new(capacity.max(1));
     // Touch every slot once now, so that the loop never takes a page fault on the
     // buffer (with or without mlockall).
@@ -253,17 +255,17 @@ mod tests {
 
     #[test]
     fn a_buffer_beyond_the_machine_is_refused_in_one_line() {
-        let e = check_capacity(usize::MAX / 1024).unwrap_err();
+        let e = check_capacity::<Planar>(usize::MAX / 1024).unwrap_err();
         let m = e.to_string();
         assert!(m.starts_with("loop.log_buffer = "), "{m}");
         assert!(!m.contains('\n'), "{m}");
-        check_capacity(65536).unwrap();
-        assert!(try_channel(1 << 10).is_ok());
+        check_capacity::<Planar>(65536).unwrap();
+        assert!(try_channel::<Planar>(1 << 10).is_ok());
     }
 
     #[test]
     fn full_buffer_counts_and_never_blocks() {
-        let (mut tx, mut rx, dropped) = channel(4);
+        let (mut tx, mut rx, dropped) = channel::<Planar>(4);
         for _ in 0..10 {
             tx.push(Sample::default());
         }

@@ -3,20 +3,22 @@
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
+use hapbrake_core::shape::{Planar, Shape};
+
 use super::ring::Sample;
 
 /// The live one-line status on stderr, refreshed 5 times a second.
-pub(super) struct Status {
+pub(super) struct Status<S: Shape = Planar> {
     last_print: Instant,
     window: Vec<u64>,
     window_ticks: u64,
     window_start_ns: Option<u64>,
-    last: Sample,
+    last: Sample<S>,
     contact: bool,
     printed: bool,
 }
 
-impl Status {
+impl<S: Shape> Status<S> {
     pub(super) fn new() -> Self {
         Status {
             last_print: Instant::now(),
@@ -29,7 +31,7 @@ impl Status {
         }
     }
 
-    pub(super) fn add(&mut self, s: &Sample, dropped: &AtomicU64) {
+    pub(super) fn add(&mut self, s: &Sample<S>, dropped: &AtomicU64) {
         self.window.push(s.lateness_ns);
         self.window_ticks += 1;
         self.window_start_ns.get_or_insert(s.t_ns);

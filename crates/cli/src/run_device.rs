@@ -1,0 +1,341 @@
+//! `hapbrake run --device FILE`: the real-time loop on a described device (docs/devices.md,
+//! "Running a described device"): a knob, a linear brake, the spatial arm, PTER — any
+//! `[kinematics] type` with its `[[brake]]` tables.
+//!
+//! The device description gives the controller its kinematics, brakes and encoders, and
+//! its environment: the scenario of the device's class (`hapbrake evaluate --device`'s
+//! and `hapbrake emulate --device`'s: a knob's end stop 0.1 rad ahead, the slider's wall
+//! 10 mm ahead, PTER's and the spatial arm's walls), with ΔE_nd and the velocity
+//! deadbands derived from the brakes and encoders (`DeviceSim::controller_config`). The
+//! configuration (`--config`, the built-in default) gives the rest: `controller.kind` (or
+//! `--controller`), the VE rate, the `[loop]` table (rate, priorities, the passivity
+//! guard's mode and thresholds, the safety bounds but the workspace, which is planar) and
+//! the serial link's settings. The configuration's `[kinematics]`, `[brakes]`,
+//! `[encoders]` and `[environment]` are the planar device's and are not used.
+//!
+//! The loop, its safety checks, the log and the summary are `hapbrake run`'s, generic over
+//! the device's shape ([`hapbrake_rt::Runner`]): the log has `x`/`y` for the first two task
+//! axes and the columns numbered 1, 2 for the first two brakes, and a device of a third
+//! axis or more brakes appends the axis columns (`z`, `q3`, …: docs/log.md).
+//!
+//! Backends: `sim` (the described device's simulated plant, `hapbrake_sim::plant_device`)
+//! and `serial:PATH` (a board of the description's brake count, protocol 2.0). CANopen
+//! drives of a described device are refused with a line: `[canopen]` describes two
+//! drives.
+
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+
+use hapbrake_config::schema::DeviceFile;
+use hapbrake_config::{LoopFlags, Setup};
+use hapbrake_core::guard::GuardConfig;
+use hapbrake_core::kinematics::TaskOf;
+use hapbrake_core::shape::Shape;
+use hapbrake_core::{Controller, Device, Environment, Kinematics, Vector};
+use hapbrake_rt::{
+    no_truth, DeviceExpectation, LoopParams, RunConfig, Runner, SafetyLimits, StartError,
+};
+use hapbrake_sim::device_population::{rig, Rig, RigVisitor};
+use hapbrake_sim::plant_device::PlantDevice;
+
+use crate::backend::Backend;
+use crate::hints::Link;
+use crate::run::{RunArgs, RunJson, RunResult};
+use crate::{CliError, ExitCode};
+
+/// The default duration on the simulated device, s: the scenario's approach, press and
+/// slide (`hapbrake evaluate --device`'s runs are as long).
+pub const SIM_DURATION_S: f64 = hapbrake_sim::device_population::DURATION_S;
+
+/// Run the loop on the device `path` describes (`file`), with `setup`'s controller kind,
+/// VE rate and `[loop]`. `stop` ends the loop; `waits` cuts the driver's waits short.
+pub fn execute(
+    args: &RunArgs,
+    setup: &Setup,
+    path: &str,
+    file: &DeviceFile,
+    stop: &AtomicBool,
+    waits: Arc<AtomicBool>,
+    tap: Option<hapbrake_rt::Tap>,
+) -> Result<RunResult, CliError> {
+    if matches!(args.backend, Backend::Can(_) | Backend::Slcan(_)) {
+        return Err(CliError::new(
+            ExitCode::Usage,
+            format!(
+                "--device {path} with --backend {}: CANopen drives of a described device are not driven by `hapbrake run` yet ([canopen] describes two drives); use --backend serial:PATH (a board of {} brakes) or sim",
+                args.backend,
+                file.brake.len()
+            ),
+        ));
+    }
+    if setup.rate_hz() != 1000.0 {
+        return Err(CliError::new(
+            ExitCode::Usage,
+            format!(
+                "--device {path}: a described device's controller runs at 1000 Hz (its ΔE_nd and deadbands are derived for that period), the configuration's controller.rate_hz is {}: drop it or set it to 1000",
+                setup.rate_hz()
+            ),
+        ));
+    }
+    let kind = setup.controller.kind;
+    rig(
+        file,
+        kind,
+        setup.ve_rate_hz(),
+        DriveRig {
+            args,
+            setup,
+            path,
+            file,
+            stop,
+            waits,
+            tap,
+        },
+    )
+}
+
+struct DriveRig<'a> {
+    args: &'a RunArgs,
+    setup: &'a Setup,
+    path: &'a str,
+    file: &'a DeviceFile,
+    stop: &'a AtomicBool,
+    waits: Arc<AtomicBool>,
+    tap: Option<hapbrake_rt::Tap>,
+}
+
+impl RigVisitor for DriveRig<'_> {
+    type Out = Result<RunResult, CliError>;
+
+    fn visit<K, E>(mut self, rig: Rig<K, E>) -> Self::Out
+    where
+        K: Kinematics + Copy,
+        E: Environment<Task = TaskOf<K>> + Copy,
+    {
+        let path = self.path;
+        let tap = self.tap.take();
+        let Rig {
+            kinematics,
+            env,
+            config,
+            delta_e_nd,
+            plant,
+            ..
+        } = rig;
+        let deadband = config.velocity_deadband;
+        let ctrl = Controller::new(kinematics, env, config).map_err(|e| {
+            CliError::new(
+                ExitCode::Usage,
+                format!("--device {path}: the controller: {e}"),
+            )
+        })?;
+        let counts: Vec<u32> = self.file.brake.iter().map(|b| b.counts_per_unit).collect();
+        match &self.args.backend {
+            Backend::Sim => {
+                let dev = PlantDevice::<K::Shape>::new(plant, counts)
+                    .map_err(|e| CliError::new(ExitCode::Usage, format!("--device {path}: {e}")))?;
+                let duration = self.args.duration.or(Some(SIM_DURATION_S));
+                drive(
+                    Sim(dev),
+                    ctrl,
+                    deadband,
+                    delta_e_nd,
+                    duration,
+                    None,
+                    tap,
+                    &self,
+                )
+            }
+            Backend::Serial(port) => {
+                let mut dev = hapbrake_hw::serial::SerialDevice::<K::Shape>::open(
+                    port,
+                    self.setup.serial.clone(),
+                )
+                .map_err(|e| crate::backend::open_error("serial", port, &e))?;
+                for d in dev.diagnostics() {
+                    eprintln!("hapbrake: warning: serial:{port}: {d}");
+                }
+                dev.set_interrupt(Some(self.waits.clone()));
+                let waits = Some(self.waits.clone());
+                drive(
+                    &mut dev,
+                    ctrl,
+                    deadband,
+                    delta_e_nd,
+                    self.args.duration,
+                    waits,
+                    tap,
+                    &self,
+                )
+            }
+            Backend::Can(_) | Backend::Slcan(_) => Err(CliError::new(
+                ExitCode::Usage,
+                "CANopen drives of a described device are not driven by `hapbrake run` yet",
+            )),
+        }
+    }
+
+    fn failed(self, why: &str) -> Self::Out {
+        Err(CliError::new(
+            ExitCode::Usage,
+            format!("--device {}: {why}", self.path),
+        ))
+    }
+}
+
+/// The simulated device, with the `Link` facts of none.
+struct Sim<S: Shape>(PlantDevice<S>);
+
+impl<S: Shape> Device<S> for Sim<S> {
+    type Error = hapbrake_sim::SimError;
+    fn configure(&mut self) -> Result<hapbrake_core::DeviceInfo, Self::Error> {
+        self.0.configure()
+    }
+    fn activate(&mut self) -> Result<(), Self::Error> {
+        self.0.activate()
+    }
+    fn read(&mut self) -> Result<hapbrake_core::Sensors<S>, Self::Error> {
+        self.0.read()
+    }
+    fn write(&mut self, c: &hapbrake_core::BrakeCommand<S::Joint>) -> Result<(), Self::Error> {
+        self.0.write(c)
+    }
+    fn deactivate(&mut self) -> Result<(), Self::Error> {
+        Device::<S>::deactivate(&mut self.0)
+    }
+}
+
+impl<S: Shape> Link for Sim<S> {}
+
+/// The planar run configuration's loop for a device of shape `S`: the same period,
+/// ticks, schedule, stall policy and log settings; the guard's mode and thresholds with
+/// the device's deadbands; the safety bounds but an unbounded workspace (the
+/// configuration's is planar; the description has none yet).
+fn shaped<S: Shape>(
+    c: hapbrake_rt::RunConfig,
+    deadband: S::Joint,
+    expect: DeviceExpectation,
+) -> RunConfig<S> {
+    let p = c.params;
+    let l = p.limits;
+    RunConfig {
+        params: LoopParams {
+            period_ns: p.period_ns,
+            max_ticks: p.max_ticks,
+            schedule: p.schedule,
+            limits: SafetyLimits {
+                workspace_min: S::Task::splat(f32::NEG_INFINITY),
+                workspace_max: S::Task::splat(f32::INFINITY),
+                max_q_jump_rad: l.max_q_jump_rad,
+                max_qdot_rad_s: l.max_qdot_rad_s,
+                max_consecutive_misses: l.max_consecutive_misses,
+            },
+            guard: p.guard.map(|g| GuardConfig {
+                power_tolerance: g.power_tolerance,
+                energy_n_floor: g.energy_n_floor,
+                deadband,
+                action: g.action,
+            }),
+            stall: p.stall,
+            on_log_error: p.on_log_error,
+            declared: p.declared,
+            lockstep_device: p.lockstep_device,
+        },
+        clock: c.clock,
+        rt: c.rt,
+        log_buffer: c.log_buffer,
+        log: c.log,
+        wait_interrupt: c.wait_interrupt,
+        expect,
+        tap: c.tap,
+        scene_log: false,
+    }
+}
+
+/// [`crate::run::drive_with`] for a described device: the log, the runner of shape `S`,
+/// the session, the summary.
+#[allow(clippy::too_many_arguments)]
+fn drive<S, D, K, E>(
+    mut dev: D,
+    mut ctrl: Controller<K, E>,
+    deadband: S::Joint,
+    delta_e_nd: f64,
+    duration_s: Option<f64>,
+    wait_interrupt: Option<Arc<AtomicBool>>,
+    tap: Option<hapbrake_rt::Tap>,
+    ctx: &DriveRig<'_>,
+) -> Result<RunResult, CliError>
+where
+    S: Shape,
+    D: Device<S> + Link,
+    D::Error: std::fmt::Display,
+    K: Kinematics<Shape = S>,
+    E: Environment<Task = S::Task>,
+{
+    let (args, setup) = (ctx.args, ctx.setup);
+    let rt = setup.realtime("hapbrake run")?;
+    let log = crate::run::create_log(args)?;
+    let flags = LoopFlags {
+        no_rt: args.no_rt,
+        no_spin: args.no_spin,
+        naive_sleep: args.naive_sleep,
+        lockstep: args.lockstep,
+        lockstep_device: args.backend == Backend::Sim,
+    };
+    let planar = setup.run_config("hapbrake run", flags, duration_s, log, wait_interrupt)?;
+    let expect = DeviceExpectation {
+        torque_limit: ctx.file.brake.iter().map(|b| b.torque_limit).collect(),
+        counts_per_rev: ctx.file.brake.iter().map(|b| b.counts_per_unit).collect(),
+        description: Some(ctx.path.to_string()),
+    };
+    let mut config = shaped::<S>(planar, deadband, expect);
+    config.tap = tap;
+    let runner = Runner::start(config).map_err(|e| match e {
+        StartError::Buffer(b) => {
+            CliError::new(ExitCode::Usage, format!("{}: {b}", setup.layers.base()))
+        }
+        StartError::Logger(_) => CliError::new(ExitCode::Failure, e),
+    })?;
+    for w in runner.warnings() {
+        eprintln!("hapbrake: warning: {w}");
+    }
+    let report = runner.run(&mut dev, &mut ctrl, ctx.stop, no_truth);
+    let (code, message) = crate::run::outcome_message(&report, args, dev.link_facts());
+    let mut exit = code;
+    let mut message = message;
+    let log_path = args.log.as_ref().map(|p| p.display().to_string());
+    if let Some(m) = report.log_message(log_path.as_deref().unwrap_or_default(), rt.on_log_error) {
+        if exit == ExitCode::Success {
+            exit = ExitCode::Failure;
+        }
+        message = Some(match message {
+            Some(prev) => format!("{prev}; {m}"),
+            None => m,
+        });
+    }
+    let layers = &setup.layers;
+    let summary = RunJson {
+        backend: args.backend.to_string(),
+        config: layers.base().to_string(),
+        overlays: layers.overlays().iter().map(ToString::to_string).collect(),
+        sets: layers.overrides().iter().map(ToString::to_string).collect(),
+        controller: setup.controller.kind.as_str(),
+        rate_hz: setup.rate_hz(),
+        delta_e_nd: f64::from(delta_e_nd as f32),
+        ve_rate_hz: setup.ve_rate_hz(),
+        duration_s,
+        run: report.summary(),
+        log: log_path,
+        exit_code: exit.code(),
+        error: message.clone(),
+        emcy_warnings: None,
+        ve: None,
+        device_file: Some(ctx.path.to_string()),
+    };
+    Ok(RunResult {
+        code: exit,
+        line: report.summary().to_string(),
+        summary,
+        message,
+    })
+}

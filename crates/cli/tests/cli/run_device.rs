@@ -1,0 +1,263 @@
+//! `hapbrake run --device FILE` (issue 19): the 1 kHz loop on a described device.
+//!
+//! - `every_shipped_device_runs_on_its_simulated_plant`: the knob, the slider, PTER and
+//!   the spatial arm on their simulated plants in lock-step, bounded controller: the run
+//!   completes, the summary reports the description's brakes, the log has one row per
+//!   tick with the columns of the axes and brakes the device has and empty ones for those
+//!   it has not, every commanded torque within its brake's limit and opposing its shaft's
+//!   measured motion where the shaft slips (no positive brake work), and the handle reached
+//!   the class's wall;
+//! - `a_described_device_runs_on_its_board`: the knob and the spatial arm as boards of 1
+//!   and 3 brakes (`hapbrake emulate --device`, another process on a pty) driven in real
+//!   time through protocol 2.0;
+//! - `a_board_of_another_count_is_refused`: the knob's description against the arm's
+//!   3-brake board: one line naming both counts, exit 2, no tick;
+//! - `device_run_misuse_is_one_line_and_exit_2`: CANopen, another rate, a missing file.
+
+use std::time::Duration;
+
+use crate::support::{emulate_process, hapbrake_bin, one_at_a_time, temp_dir, Bounded};
+
+fn config(name: &str) -> String {
+    format!("{}/../../configs/{name}", env!("CARGO_MANIFEST_DIR"))
+}
+
+fn device_cmd(
+    file: &str,
+    backend: &str,
+    log: &std::path::Path,
+    extra: &[&str],
+) -> std::process::Command {
+    let mut c = std::process::Command::new(hapbrake_bin());
+    c.args([
+        "run",
+        "--device",
+        file,
+        "--backend",
+        backend,
+        "--no-rt",
+        "--json",
+    ])
+    .args(["--controller", "bounded"])
+    .arg("--log")
+    .arg(log)
+    .args(extra)
+    .stdin(std::process::Stdio::null());
+    c
+}
+
+/// The log as a header and rows of fields.
+fn read_log(path: &std::path::Path) -> (Vec<String>, Vec<Vec<String>>) {
+    let text = std::fs::read_to_string(path).expect("the log");
+    let mut lines = text.lines();
+    let header: Vec<String> = lines
+        .next()
+        .unwrap_or_default()
+        .split(',')
+        .map(str::to_string)
+        .collect();
+    let rows = lines
+        .map(|l| l.split(',').map(str::to_string).collect())
+        .collect();
+    (header, rows)
+}
+
+fn col(header: &[String], name: &str) -> Option<usize> {
+    header.iter().position(|h| h == name)
+}
+
+#[test]
+fn every_shipped_device_runs_on_its_simulated_plant() {
+    for (file, n, m) in [
+        ("knob.toml", 1usize, 1usize),
+        ("linear.toml", 1, 1),
+        ("pter.toml", 2, 4),
+        ("spatial.toml", 3, 3),
+    ] {
+        let path = config(file);
+        let desc = hapbrake_config::load_device(std::path::Path::new(&path)).unwrap();
+        assert_eq!(desc.brake.len(), m, "{file}");
+        let dir = temp_dir("run-device");
+        let log = dir.path().join("log.csv");
+        let o = Bounded::spawn(
+            device_cmd(&path, "sim", &log, &["--lockstep"]),
+            "run-device",
+        )
+        .wait(Duration::from_secs(120));
+        o.expect(0, "completed");
+        assert_eq!(o.ticks(), 3000, "{file}: 3 s at 1 kHz");
+        let j = &o.json;
+        assert_eq!(j["device_file"].as_str(), Some(path.as_str()), "{file}");
+        assert_eq!(j["device"]["brakes"].as_u64(), Some(m as u64), "{file}");
+        let limits: Vec<f64> = desc.brake.iter().map(|b| b.torque_limit).collect();
+        let reported: Vec<f64> = j["device"]["torque_limit"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect();
+        assert_eq!(reported, limits, "{file}: one limit per brake");
+        assert!(
+            j["contact_fraction"].as_f64().is_some_and(|c| c > 0.0),
+            "{file}: the handle reached the wall: {}",
+            j["contact_fraction"]
+        );
+
+        let (header, rows) = read_log(&log);
+        assert_eq!(rows.len() as u64, o.ticks(), "{file}: one row per tick");
+        let axes = n > 2 || m > 2;
+        assert_eq!(
+            col(&header, "q3").is_some(),
+            axes,
+            "{file}: the axis columns"
+        );
+        assert_eq!(col(&header, "z").is_some(), axes, "{file}");
+        let brake_cols = |stem: &str| -> Vec<usize> {
+            (1..=4)
+                .filter_map(|i| col(&header, &format!("{stem}{i}")))
+                .collect()
+        };
+        let (q, qd, cmd) = (brake_cols("q"), brake_cols("qdot"), brake_cols("tau_cmd"));
+        let task = ["x", "y", "z"].map(|c| col(&header, c));
+        let deadband = 0.5;
+        let mut slipping_braked = 0u64;
+        for (k, r) in rows.iter().enumerate() {
+            let num = |i: usize| r[i].parse::<f64>().ok();
+            // the axes and brakes the device has are filled, the others empty
+            for (i, &c) in q.iter().enumerate() {
+                assert_eq!(num(c).is_some(), i < m, "{file} row {k}: q{}", i + 1);
+            }
+            for (i, c) in task.iter().enumerate() {
+                if let Some(c) = *c {
+                    assert_eq!(num(c).is_some(), i < n, "{file} row {k}: task axis {i}");
+                }
+            }
+            for i in 0..m {
+                let t = num(cmd[i]).unwrap();
+                let w = num(qd[i]).unwrap();
+                assert!(
+                    t.abs() <= limits[i] * (1.0 + 1e-6),
+                    "{file} row {k}: tau_cmd{} = {t} beyond its limit {}",
+                    i + 1,
+                    limits[i]
+                );
+                if w.abs() > deadband && t != 0.0 {
+                    slipping_braked += 1;
+                    assert!(
+                        t * w <= 1e-6,
+                        "{file} row {k}: brake {} does positive work ({t} N·m at {w} rad/s)",
+                        i + 1
+                    );
+                }
+            }
+        }
+        assert!(
+            slipping_braked > 0,
+            "{file}: some brake braked a slipping shaft"
+        );
+    }
+}
+
+#[test]
+fn a_described_device_runs_on_its_board() {
+    let _one = one_at_a_time();
+    for (file, m) in [("knob.toml", 1usize), ("spatial.toml", 3)] {
+        let path = config(file);
+        let (_emu, pty) = emulate_process(&["--device", &path, "--no-rt"]);
+        let dir = temp_dir("run-device-board");
+        let log = dir.path().join("log.csv");
+        let o = Bounded::spawn(
+            device_cmd(&path, &format!("serial:{pty}"), &log, &["--duration", "2"]),
+            "run-device-board",
+        )
+        .wait(Duration::from_secs(60));
+        o.expect(0, "completed");
+        assert!(o.ticks() >= 1900, "{file}: {} ticks", o.ticks());
+        assert_eq!(
+            o.json["device"]["brakes"].as_u64(),
+            Some(m as u64),
+            "{file}"
+        );
+        assert_eq!(
+            o.json["device"]["protocol_version"].as_u64(),
+            Some(0x0200),
+            "{file}: protocol 2.0"
+        );
+        let (header, rows) = read_log(&log);
+        assert_eq!(rows.len() as u64, o.ticks(), "{file}");
+        let q = col(&header, &format!("q{m}")).unwrap();
+        let moved = rows
+            .iter()
+            .filter_map(|r| r[q].parse::<f64>().ok())
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+                (lo.min(v), hi.max(v))
+            });
+        assert!(
+            moved.1 > moved.0,
+            "{file}: the hand moved brake {m}'s shaft"
+        );
+        let tau = col(&header, &format!("tau{m}")).unwrap();
+        assert!(
+            rows.iter()
+                .any(|r| r[tau].parse::<f64>().is_ok_and(|t| t != 0.0)),
+            "{file}: brake {m} was commanded"
+        );
+    }
+}
+
+#[test]
+fn a_board_of_another_count_is_refused() {
+    let _one = one_at_a_time();
+    let (_emu, pty) = emulate_process(&["--device", &config("spatial.toml"), "--no-rt"]);
+    let dir = temp_dir("run-device-count");
+    let log = dir.path().join("log.csv");
+    let o = Bounded::spawn(
+        device_cmd(
+            &config("knob.toml"),
+            &format!("serial:{pty}"),
+            &log,
+            &["--duration", "1"],
+        ),
+        "run-device-count",
+    )
+    .wait(Duration::from_secs(60));
+    o.expect(2, "incompatible_device");
+    let line = o.error_line();
+    assert!(line.contains("3 brake") && line.contains('1'), "{line}");
+    assert_eq!(o.ticks(), 0);
+}
+
+#[test]
+fn device_run_misuse_is_one_line_and_exit_2() {
+    let knob = config("knob.toml");
+    let dir = temp_dir("run-device-misuse");
+    for (args, want) in [
+        (
+            vec!["--backend", "slcan:/dev/null"],
+            "CANopen drives of a described device are not driven",
+        ),
+        (
+            vec!["--set", "controller.rate_hz=500"],
+            "a described device's controller runs at 1000 Hz",
+        ),
+    ] {
+        let o = std::process::Command::new(hapbrake_bin())
+            .args(["run", "--device", &knob, "--no-rt", "--duration", "0.1"])
+            .args(&args)
+            .current_dir(dir.path())
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(want), "{args:?}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{args:?}: one line: {err}");
+    }
+    let o = std::process::Command::new(hapbrake_bin())
+        .args(["run", "--device", "no-such-device.toml", "--no-rt"])
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("no-such-device.toml"), "{err}");
+}
