@@ -124,7 +124,7 @@ fn lockstep_run_matches_offline_simulation() {
         },
         Box::new(SimPlant::paper(0.001).unwrap()),
     );
-    let mut dev = SerialDevice::open(&emu.path, relaxed()).unwrap();
+    let mut dev: SerialDevice = SerialDevice::open(&emu.path, relaxed()).unwrap();
     let info = dev.configure().unwrap();
     assert_eq!(info.counts(), [16384, 16384]);
     dev.activate().unwrap();
@@ -171,7 +171,7 @@ fn run_until_error(
         },
         Box::new(IntegratorPlant::default()),
     );
-    let mut dev = SerialDevice::open(&emu.path, cfg).unwrap();
+    let mut dev: SerialDevice = SerialDevice::open(&emu.path, cfg).unwrap();
     dev.configure().unwrap();
     let (tick, err) =
         drive_until_error(&mut dev, BrakeCommand::new(Vec2::new(0.2, 0.1)), max_ticks);
@@ -324,7 +324,7 @@ fn watchdog_releases_the_brakes_when_commands_stop() {
         },
         Box::new(IntegratorPlant::default()),
     );
-    let mut dev = SerialDevice::open(
+    let mut dev: SerialDevice = SerialDevice::open(
         &emu.path,
         SerialConfig {
             watchdog_ms: 100,
@@ -388,7 +388,7 @@ fn round_trip_latency_at_1khz() {
         watchdog_ms: 500,
         ..relaxed()
     };
-    let mut dev = SerialDevice::open(&emu.path, cfg).unwrap();
+    let mut dev: SerialDevice = SerialDevice::open(&emu.path, cfg).unwrap();
     dev.configure().unwrap();
     dev.activate().unwrap();
     dev.read().unwrap();

@@ -17,7 +17,7 @@
 //!     .faults(Faults { stop_after: Some(500), ..Faults::default() })
 //!     .plant(Box::new(SimPlant::paper(0.001).expect("plant")))
 //!     .start();
-//! let mut dev = SerialDevice::open(&emu.path, SerialConfig::default())?;
+//! let mut dev: SerialDevice = SerialDevice::open(&emu.path, SerialConfig::default())?;
 //! dev.configure()?;
 //! dev.activate()?;
 //! dev.write(&BrakeCommand::new(Vec2::new(0.1, 0.0)))?;

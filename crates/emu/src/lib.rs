@@ -61,7 +61,7 @@
 //!     let mut plant = SimPlant::paper(0.001).expect("the paper's device");
 //!     serve(&mut master, &EmulatorOptions::default(), &mut plant, &s)
 //! });
-//! let mut dev = SerialDevice::open(&path, SerialConfig::default())?;
+//! let mut dev: SerialDevice = SerialDevice::open(&path, SerialConfig::default())?;
 //! let info = dev.configure()?; // the emulated board's HelloAck
 //! assert_eq!(info.brakes, 2);
 //! stop.store(true, std::sync::atomic::Ordering::Relaxed);

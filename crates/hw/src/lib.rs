@@ -34,7 +34,8 @@
 //! use hapbrake_core::{BrakeCommand, Device, Vec2};
 //! use hapbrake_hw::driver::serial::{SerialConfig, SerialDevice};
 //!
-//! let mut dev = SerialDevice::open("/dev/ttyUSB0", SerialConfig::default())?;
+//! // the paper's planar board (`SerialDevice::<Knob>::open` for a one-brake board, …)
+//! let mut dev: SerialDevice = SerialDevice::open("/dev/ttyUSB0", SerialConfig::default())?;
 //! for d in dev.diagnostics() {
 //!     eprintln!("{d}"); // e.g. the USB-serial latency timer is 16 ms
 //! }

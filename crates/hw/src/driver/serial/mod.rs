@@ -43,10 +43,27 @@
 //!   not a handshake timeout; a board whose feedback to command N carries seq N − 1 on
 //!   every attempt is [`SerialError::AnswersPreviousSeq`], not a late board.
 //! - **the board's brake count** (its HelloAck's `brakes`, protocol 2.0 or 1.0) must be
-//!   the host's, [`HOST_BRAKES`] (the configuration's `[brakes]` has two entries and the
-//!   run loop is planar): another count is [`SerialError::BrakeCount`], of kind
-//!   [`ErrorKind::Mismatch`] (exit 2), naming both counts and the fix. A 1.0 board is
-//!   accepted: its frames are 2.0's for two brakes.
+//!   the device's: a `SerialDevice<S>` drives a board of `S::BRAKES` brakes (the
+//!   configuration's `[brakes]` entries), another count is [`SerialError::BrakeCount`], of
+//!   kind [`ErrorKind::Mismatch`] (exit 2), naming both counts and the fix. A 1.0 board is
+//!   accepted: its frames are 2.0's for two brakes (two slots per brake field, the second
+//!   unused — and sent as 0 — on a 1.0 board of one brake);
+//! - **the hand force is 2-D**: the protocol carries the handle force as x, y, so it is
+//!   the device's [`Sensors::hand_force`] only for a shape of 2 DOF; a board that declares
+//!   a force sensor to a device of another DOF is [`SerialError::ForceDims`] (a
+//!   mismatch, exit 2).
+//!
+//! # Shapes
+//!
+//! `SerialDevice` is `SerialDevice<Planar>`, the paper's two-brake device (its frames,
+//! byte for byte, those of the driver before it was generic: the generic 2-brake shape
+//! `Dims<2, 2>` is tested to put the same commands on the wire and read the same bits).
+//! `SerialDevice::<Knob>::open(path, cfg)`, `::<Spatial>`, `::<Planar4>` (any
+//! [`Shape`] of 1 … 8 brakes) drive a board of 1, 3, 4 brakes: brake `i`'s count, angle,
+//! velocity and hand torque are component `i` of the shape's per-brake vector, its
+//! command torque goes out in slot `i`, converted with brake `i`'s own limit from the
+//! HelloAck. `open` and `from_port` are generic: where nothing else names the shape, name
+//! it (`let dev: SerialDevice = SerialDevice::open(…)?`).
 //!
 //! Panic contract: nothing here panics on any bytes from the board or any port error;
 //! everything is a [`SerialError`]. Buffers are allocated at construction, none per tick.
@@ -58,11 +75,13 @@ use crate::driver::port::RxBuffer;
 use crate::driver::wait::{Lateness, Wait};
 use crate::wire::board::{
     self as protocol, Accumulator, Command, Feedback, Hello, HelloAck, Message, MessageType,
-    CMD_ENABLE, CMD_FAULT_RESET, PROTOCOL_VERSION, ST_ENABLED, ST_FAULT_ENCODER, ST_FAULT_MASK,
-    ST_FAULT_OVERCURRENT, ST_FAULT_OVERTEMP, ST_FAULT_SUPPLY, ST_WATCHDOG_TRIPPED,
+    PerBrake, CMD_ENABLE, CMD_FAULT_RESET, PROTOCOL_VERSION, ST_ENABLED, ST_FAULT_ENCODER,
+    ST_FAULT_MASK, ST_FAULT_OVERCURRENT, ST_FAULT_OVERTEMP, ST_FAULT_SUPPLY, ST_WATCHDOG_TRIPPED,
 };
+use hapbrake_core::shape::{Planar, Shape};
+use hapbrake_core::vector::Vector;
 use hapbrake_core::{
-    BrakeCommand, Device, DeviceError, DeviceInfo, ErrorKind, SensorSet, Sensors, Vec2,
+    BrakeCommand, Device, DeviceError, DeviceInfo, ErrorKind, SensorSet, Sensors, MAX_BRAKES,
 };
 use serialport::SerialPort;
 use std::io::{self, Write};
@@ -160,7 +179,8 @@ pub enum SerialError {
     /// The board speaks another version or has another shape.
     #[error("incompatible board: {0}")]
     Incompatible(String),
-    /// The board has another number of brakes than the host drives ([`HOST_BRAKES`]).
+    /// The board has another number of brakes than the device's shape (`S::BRAKES` of a
+    /// `SerialDevice<S>`; [`HOST_BRAKES`] for the planar one).
     #[error(
         "the board has {board} brake(s) (its HelloAck, protocol {}), the configuration {host} (`brakes`: [brakes] torque_limit and gain have one entry per brake; the run loop drives {host}): connect the {host}-brake board the configuration describes, or build the board's firmware for {host} brakes (HAPBRAKE_BRAKES={host}, docs/board.md)",
         version_text(*.version)
@@ -172,6 +192,16 @@ pub enum SerialError {
         host: u8,
         /// The HelloAck's protocol version.
         version: u16,
+    },
+    /// The board declares a hand force sensor (HelloAck feature `FORCE_SENSOR`), whose
+    /// force the protocol carries as 2-D (x, y), and the device's shape has another
+    /// number of task-space DOF: its force cannot be read as the device's.
+    #[error(
+        "the board's force sensor is 2-D (its HelloAck declares FORCE_SENSOR: a hand force x, y, docs/protocol.md) and the device has {dof} DOF: build the board's firmware without the force sensor, or drive it as a 2-DOF device"
+    )]
+    ForceDims {
+        /// The device's task-space DOF (`S::DOF`).
+        dof: usize,
     },
     /// The board's watchdog tripped: it released the brakes because commands stopped.
     #[error("board watchdog tripped (no valid command for {watchdog_ms} ms): brakes released")]
@@ -232,9 +262,10 @@ pub enum SerialError {
     Lifecycle(&'static str),
 }
 
-/// The number of brakes this host drives: the configuration's `[brakes]` entries, and
-/// the planar run loop's two shafts ([`hapbrake_core::JOINTS`]). A board whose HelloAck
-/// states another count is refused ([`SerialError::BrakeCount`]).
+/// The number of brakes of the planar driver (`SerialDevice`, i.e. `SerialDevice<Planar>`):
+/// the paper's two shafts ([`hapbrake_core::JOINTS`], `Planar::BRAKES`). A board whose
+/// HelloAck states another count is refused ([`SerialError::BrakeCount`]); a
+/// `SerialDevice<S>` of another shape drives `S::BRAKES`.
 pub const HOST_BRAKES: u8 = hapbrake_core::JOINTS as u8;
 
 /// `major.minor` of a protocol version.
@@ -310,7 +341,7 @@ impl DeviceError for SerialError {
             SerialError::Incompatible(_) | SerialError::BadHelloAck { .. } => {
                 ErrorKind::Incompatible
             }
-            SerialError::BrakeCount { .. } => ErrorKind::Mismatch,
+            SerialError::BrakeCount { .. } | SerialError::ForceDims { .. } => ErrorKind::Mismatch,
             SerialError::WatchdogTripped { .. } | SerialError::Fault { .. } => {
                 ErrorKind::DeviceFault
             }
@@ -350,8 +381,10 @@ pub fn latency_timer_diagnostic_in(sysfs_usb_serial: &Path, path: &str) -> Optio
     })
 }
 
-/// A brake-amplifier board on a serial port. See the module docs.
-pub struct SerialDevice {
+/// A brake-amplifier board on a serial port, driven as a device of shape `S` (the
+/// paper's [`Planar`] two-brake device unless named; `SerialDevice::<Knob>`,
+/// `SerialDevice::<Spatial>`, … for a board of `S::BRAKES` brakes). See the module docs.
+pub struct SerialDevice<S: Shape = Planar> {
     port: Box<dyn SerialPort>,
     cfg: SerialConfig,
     acc: Accumulator,
@@ -363,9 +396,12 @@ pub struct SerialDevice {
     sent_at: Instant,
     last_cmd: Command,
     info: Option<HelloAck>,
+    /// Values per per-brake field on the wire: the board's count (2.0), two (1.0);
+    /// `S::BRAKES` before the handshake.
+    slots: u8,
     active: bool,
-    prev: Option<(u32, [i32; 2])>,
-    qdot: Vec2,
+    prev: Option<(u32, PerBrake<i32>)>,
+    qdot: S::Joint,
     time_us: u64,
     last_fresh: Option<Instant>,
     stale_ticks: u32,
@@ -386,7 +422,7 @@ struct Malformed {
     error: protocol::ProtocolError,
 }
 
-impl std::fmt::Debug for SerialDevice {
+impl<S: Shape> std::fmt::Debug for SerialDevice<S> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("SerialDevice")
             .field("port", &self.port.name())
@@ -397,16 +433,29 @@ impl std::fmt::Debug for SerialDevice {
     }
 }
 
-fn release_command() -> Command {
-    Command::default()
+/// The release (enable clear, every torque 0) with `slots` torques.
+fn release_command(slots: u8) -> Command {
+    Command {
+        torque_mnm: PerBrake::splat(0, usize::from(slots)).unwrap_or_default(),
+        ..Command::default()
+    }
+}
+
+/// `S::BRAKES` as the protocol's `u8` count (a shape has at most 4 brakes).
+fn shape_brakes<S: Shape>() -> u8 {
+    u8::try_from(S::BRAKES).unwrap_or(u8::MAX)
 }
 
 /// Where the unwrapped board clock starts, µs: 2³² µs (≈ 71.6 min) above zero, so that a
 /// board clock that runs backwards shows as a decrease instead of saturating at 0.
 const TIME_ORIGIN_US: u64 = 1 << 32;
 
-impl SerialDevice {
+impl<S: Shape> SerialDevice<S> {
     /// Open `path` (8N1, no flow control) and check its latency timer.
+    ///
+    /// `SerialDevice::open` leaves the shape to be inferred: name it where nothing else
+    /// does (`let dev: SerialDevice = …` for the planar board,
+    /// `SerialDevice::<Knob>::open(…)` for a one-brake board).
     pub fn open(path: &str, cfg: SerialConfig) -> Result<Self, SerialError> {
         let port = serialport::new(path, cfg.baud_rate)
             .data_bits(serialport::DataBits::Eight)
@@ -426,6 +475,7 @@ impl SerialDevice {
 
     /// Use an already opened port (e.g. one end of a pseudo-terminal pair).
     pub fn from_port(port: Box<dyn SerialPort>, cfg: SerialConfig) -> Self {
+        let slots = shape_brakes::<S>();
         SerialDevice {
             port,
             cfg,
@@ -435,11 +485,12 @@ impl SerialDevice {
             seq: 0,
             outstanding: None,
             sent_at: Instant::now(),
-            last_cmd: release_command(),
+            last_cmd: release_command(slots),
             info: None,
+            slots,
             active: false,
             prev: None,
-            qdot: Vec2::ZERO,
+            qdot: S::Joint::ZERO,
             time_us: TIME_ORIGIN_US,
             last_fresh: None,
             stale_ticks: 0,
@@ -518,7 +569,7 @@ impl SerialDevice {
                 None => continue,
                 Some(Ok(raw)) => {
                     let view = protocol::FrameView::new_unchecked(raw);
-                    match Message::parse(&view, HOST_BRAKES) {
+                    match Message::parse(&view, self.slots) {
                         Ok(m) => return Ok(Some(Ok(m))),
                         Err(error) if view.check().is_ok() => {
                             self.stats.bad_frames += 1;
@@ -654,7 +705,7 @@ impl SerialDevice {
         Ok(())
     }
 
-    fn make_sensors(&mut self, f: &Feedback) -> Result<Sensors, SerialError> {
+    fn make_sensors(&mut self, f: &Feedback) -> Result<Sensors<S>, SerialError> {
         let info = self
             .info
             .ok_or(SerialError::Lifecycle("read() before configure()"))?;
@@ -662,15 +713,16 @@ impl SerialDevice {
             let cpr = info.counts_per_rev.get(i).copied().unwrap_or(1).max(1);
             std::f64::consts::TAU / f64::from(cpr)
         };
-        let (s0, s1) = (scale(0), scale(1));
-        // the feedback was decoded for the board's count, which configure() checked is 2
-        let counts = f.counts.pair().ok_or(SerialError::Lifecycle(
-            "a feedback without two encoder counts (the board's count was checked)",
-        ))?;
-        let q = Vec2::new(
-            (f64::from(counts[0]) * s0) as f32,
-            (f64::from(counts[1]) * s1) as f32,
-        );
+        // the feedback was decoded for the board's slots, which configure() checked hold
+        // the shape's brakes
+        let counts = f.counts;
+        if counts.len() < S::BRAKES {
+            return Err(SerialError::Lifecycle(
+                "a feedback without an encoder count per brake (the board's count was checked)",
+            ));
+        }
+        let count = |c: &PerBrake<i32>, i: usize| c.get(i).copied().unwrap_or(0);
+        let q = S::Joint::from_fn(|i| (f64::from(count(&counts, i)) * scale(i)) as f32);
         if let Some((pts, pc)) = self.prev {
             // signed: a clock that ran backwards is a negative step, not a 71-minute one
             let dt_us = f.timestamp_us.wrapping_sub(pts) as i32;
@@ -690,23 +742,23 @@ impl SerialDevice {
             } else {
                 self.stale_ticks = 0;
                 let dt = f64::from(dt_us) * 1e-6;
-                let d0 = counts[0].wrapping_sub(pc[0]);
-                let d1 = counts[1].wrapping_sub(pc[1]);
-                self.qdot = Vec2::new(
-                    (f64::from(d0) * s0 / dt) as f32,
-                    (f64::from(d1) * s1 / dt) as f32,
-                );
+                self.qdot = S::Joint::from_fn(|i| {
+                    let d = count(&counts, i).wrapping_sub(count(&pc, i));
+                    (f64::from(d) * scale(i) / dt) as f32
+                });
                 self.time_us = self.time_us.saturating_add(u64::from(dt_us.unsigned_abs()));
             }
         }
         self.prev = Some((f.timestamp_us, counts));
-        let hand_force = f
-            .force
-            .map(|[a, b]| Vec2::new(f32::from(a) * 1e-2, f32::from(b) * 1e-2));
+        // the protocol's hand force is 2-D (x, y): a task vector of a 2-DOF shape only
+        // (configure() refused a force-sensing board for any other)
+        let hand_force = f.force.filter(|_| S::DOF == 2).map(|force| {
+            S::Task::from_fn(|i| f32::from(force.get(i).copied().unwrap_or(0)) * 1e-2)
+        });
         let hand_torque = f
             .torque
-            .and_then(|t| t.pair())
-            .map(|[a, b]| Vec2::new(f32::from(a) * 1e-3, f32::from(b) * 1e-3));
+            .filter(|t| t.len() >= S::BRAKES)
+            .map(|t| S::Joint::from_fn(|i| f32::from(t.get(i).copied().unwrap_or(0)) * 1e-3));
         self.last_feedback = Some(*f);
         Ok(Sensors {
             timestamp_us: self.time_us,
@@ -722,10 +774,10 @@ impl SerialDevice {
     pub fn fault_reset(&mut self) -> Result<u16, SerialError> {
         self.send_command(Command {
             flags: CMD_FAULT_RESET,
-            ..release_command()
+            ..release_command(self.slots)
         })?;
         let f = self.await_feedback()?;
-        self.last_cmd = release_command();
+        self.last_cmd = release_command(self.slots);
         Ok(f.status)
     }
 }
@@ -790,7 +842,7 @@ fn torque_to_mnm(t: f32, limit_mnm: u16) -> i16 {
     (t * 1000.0).round().clamp(-lim, lim) as i16
 }
 
-impl Device for SerialDevice {
+impl<S: Shape> Device<S> for SerialDevice<S> {
     type Error = SerialError;
 
     fn configure(&mut self) -> Result<DeviceInfo, SerialError> {
@@ -850,28 +902,49 @@ impl Device for SerialDevice {
                 version_text(PROTOCOL_VERSION),
             )));
         }
-        let (Some(counts_per_rev), Some(limits), true) = (
-            ack.counts_per_rev.pair(),
-            ack.torque_limit_mnm.pair(),
-            ack.brakes == HOST_BRAKES,
-        ) else {
+        let host = shape_brakes::<S>();
+        let n = S::BRAKES;
+        if ack.brakes != host || ack.counts_per_rev.len() < n || ack.torque_limit_mnm.len() < n {
             return Err(SerialError::BrakeCount {
                 board: ack.brakes,
-                host: HOST_BRAKES,
+                host,
                 version: ack.protocol_version,
             });
+        }
+        let hand_force = ack.features & protocol::FEATURE_FORCE_SENSOR != 0;
+        if hand_force && S::DOF != 2 {
+            return Err(SerialError::ForceDims { dof: S::DOF });
+        }
+        // 1.0 frames have two slots per brake field whatever the count (docs/protocol.md)
+        self.slots = if protocol::version_major(ack.protocol_version) == 1 {
+            2
+        } else {
+            ack.brakes
         };
+        if self.last_cmd.torque_mnm.len() != usize::from(self.slots) {
+            // a 1.0 board of one brake: its frames have two slots
+            self.last_cmd = release_command(self.slots);
+        }
         self.info = Some(ack);
         self.outstanding = None;
         self.prev = None;
         self.last_fresh = None;
+        let limits: [f32; MAX_BRAKES] = std::array::from_fn(|i| {
+            ack.torque_limit_mnm
+                .get(i)
+                .map_or(0.0, |&t| f32::from(t) * 1e-3)
+        });
+        let (counts_per_rev, torque_limit) = DeviceInfo::per_brake(
+            ack.counts_per_rev.get(..n).unwrap_or(&[]),
+            limits.get(..n).unwrap_or(&[]),
+        );
         Ok(DeviceInfo {
             protocol_version: ack.protocol_version,
             brakes: ack.brakes,
-            counts_per_rev: DeviceInfo::per_brake(&counts_per_rev, &[]).0,
-            torque_limit: DeviceInfo::per_brake(&[], &limits.map(|t| f32::from(t) * 1e-3)).1,
+            counts_per_rev,
+            torque_limit,
             sensors: SensorSet {
-                hand_force: ack.features & protocol::FEATURE_FORCE_SENSOR != 0,
+                hand_force,
                 hand_torque: ack.features & protocol::FEATURE_TORQUE_SENSOR != 0,
             },
         })
@@ -881,18 +954,18 @@ impl Device for SerialDevice {
         if self.info.is_none() {
             return Err(SerialError::Lifecycle("activate() before configure()"));
         }
-        self.send_command(release_command())?;
+        self.send_command(release_command(self.slots))?;
         let f = self.await_feedback()?;
         self.check_status(&f)?;
         self.prev = None;
         self.stale_ticks = 0;
-        self.qdot = Vec2::ZERO;
+        self.qdot = S::Joint::ZERO;
         self.make_sensors(&f)?;
         self.active = true;
         Ok(())
     }
 
-    fn read(&mut self) -> Result<Sensors, SerialError> {
+    fn read(&mut self) -> Result<Sensors<S>, SerialError> {
         if self.info.is_none() {
             return Err(SerialError::Lifecycle("read() before configure()"));
         }
@@ -903,7 +976,7 @@ impl Device for SerialDevice {
         self.make_sensors(&f)
     }
 
-    fn write(&mut self, command: &BrakeCommand) -> Result<(), SerialError> {
+    fn write(&mut self, command: &BrakeCommand<S::Joint>) -> Result<(), SerialError> {
         let Some(info) = self.info else {
             return Err(SerialError::Lifecycle("write() before configure()"));
         };
@@ -913,20 +986,16 @@ impl Device for SerialDevice {
             ));
         }
         let enable = command.enable && self.active;
-        let t = command.torque;
-        let cmd = Command {
-            flags: if enable { CMD_ENABLE } else { 0 },
-            torque_mnm: if enable {
-                [
-                    torque_to_mnm(t.x, info.torque_limit_mnm.first().copied().unwrap_or(0)),
-                    torque_to_mnm(t.y, info.torque_limit_mnm.get(1).copied().unwrap_or(0)),
-                ]
-                .into()
-            } else {
-                [0, 0].into()
-            },
-            ..Command::default()
-        };
+        let mut cmd = release_command(self.slots);
+        if enable {
+            cmd.flags = CMD_ENABLE;
+            // brake i's torque in slot i; a 1.0 board's unused slot stays 0
+            let t = command.torque;
+            for (i, slot) in cmd.torque_mnm.iter_mut().enumerate().take(S::BRAKES) {
+                let limit = info.torque_limit_mnm.get(i).copied().unwrap_or(0);
+                *slot = torque_to_mnm(t.get(i), limit);
+            }
+        }
         self.send_command(cmd)?;
         Ok(())
     }
@@ -936,7 +1005,7 @@ impl Device for SerialDevice {
         if self.info.is_none() {
             // never configured: nothing was enabled by this host; a release on the wire
             // does no harm (best effort, nothing to confirm it against)
-            let _ = self.send_command(release_command());
+            let _ = self.send_command(release_command(self.slots));
             return Ok(());
         }
         // The release, and its confirmation from the board's own status: a feedback to
@@ -946,7 +1015,7 @@ impl Device for SerialDevice {
         let attempts = self.cfg.retries.saturating_add(1);
         let mut status = None;
         for _ in 0..attempts {
-            let seq = self.send_command(release_command())?;
+            let seq = self.send_command(release_command(self.slots))?;
             let mut wait = Wait::from_now(self.cfg.reply_timeout);
             loop {
                 match self.recv_until(&mut wait) {

@@ -1,6 +1,7 @@
 use super::*;
 use crate::peer::board::{BoardEvent, BoardSession};
 use crate::wire::board::{PerBrake, PROTOCOL_VERSION_1};
+use hapbrake_core::Vec2;
 use serialport::TTYPort;
 use std::io::Read;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -75,7 +76,13 @@ fn spawn_board_with(
         let mut out = [0u8; protocol::MAX_WIRE_LEN];
         let mut seen = Vec::new();
         let mut t: u32 = 0;
-        let mut counts = [0i32; 2];
+        // brake i's count moves by step(i) per command (10, −5, 20, −10, …), its hand
+        // torque is 5 − 12 i mN·m: distinct per brake, so that an order mix-up shows
+        let slots = info.counts_per_rev.len();
+        let mut counts = PerBrake::splat(0i32, slots).unwrap();
+        let torques =
+            PerBrake::from_slice(&(0..slots).map(|i| 5 - 12 * i as i16).collect::<Vec<_>>())
+                .unwrap();
         port.set_timeout(Duration::from_millis(5)).unwrap();
         while !stop.load(Ordering::Relaxed) {
             let n = match port.read(&mut buf) {
@@ -94,14 +101,10 @@ fn spawn_board_with(
                     BoardEvent::Command(c) => {
                         seen.push(c);
                         t = t.wrapping_add(1000);
-                        counts[0] += 10;
-                        counts[1] -= 5;
-                        let mut m = board.feedback(
-                            t,
-                            counts.into(),
-                            Some([100, -200]),
-                            Some([5, -7].into()),
-                        );
+                        for (i, c) in counts.iter_mut().enumerate() {
+                            *c += step(i);
+                        }
+                        let mut m = board.feedback(t, counts, Some([100, -200]), Some(torques));
                         edit(seen.len(), &mut m).then_some(m)
                     }
                     _ => None,
@@ -116,6 +119,16 @@ fn spawn_board_with(
     })
 }
 
+/// How far the test board moves brake `i`'s encoder per command, counts.
+fn step(i: usize) -> i32 {
+    let k = (i / 2 + 1) as i32;
+    if i & 1 == 0 {
+        10 * k
+    } else {
+        -5 * k
+    }
+}
+
 fn pair() -> (TTYPort, Box<dyn SerialPort>) {
     let (master, slave) = TTYPort::pair().expect("pty pair");
     (master, Box::new(slave))
@@ -126,7 +139,7 @@ fn handshake_tick_and_release_over_a_pty() {
     let (master, slave) = pair();
     let stop = Arc::new(AtomicBool::new(false));
     let h = spawn_board(master, ack(PROTOCOL_VERSION, 2), 0, stop.clone());
-    let mut dev = SerialDevice::from_port(slave, test_cfg(50));
+    let mut dev = SerialDevice::<Planar>::from_port(slave, test_cfg(50));
     let info = dev.configure().unwrap();
     assert_eq!(info.brakes, 2);
     assert_eq!(info.counts(), [4096, 4096]);
@@ -172,7 +185,7 @@ fn incompatible_version_is_a_clear_error() {
     let (master, slave) = pair();
     let stop = Arc::new(AtomicBool::new(false));
     let h = spawn_board(master, ack(0x0300, 2), 0, stop.clone());
-    let mut dev = SerialDevice::from_port(slave, SerialConfig::default());
+    let mut dev = SerialDevice::<Planar>::from_port(slave, SerialConfig::default());
     let e = dev.configure().unwrap_err();
     assert_eq!(e.kind(), ErrorKind::Incompatible);
     assert!(
@@ -202,7 +215,7 @@ fn a_board_of_another_brake_count_is_a_mismatch_naming_the_key() {
         let (master, slave) = pair();
         let stop = Arc::new(AtomicBool::new(false));
         let h = spawn_board(master, info, 0, stop.clone());
-        let mut dev = SerialDevice::from_port(slave, SerialConfig::default());
+        let mut dev = SerialDevice::<Planar>::from_port(slave, SerialConfig::default());
         let e = dev.configure().unwrap_err();
         assert_eq!(e.kind(), ErrorKind::Mismatch);
         assert_eq!(
@@ -221,7 +234,7 @@ fn a_protocol_1_0_board_of_two_brakes_is_driven() {
     let (master, slave) = pair();
     let stop = Arc::new(AtomicBool::new(false));
     let h = spawn_board(master, ack(PROTOCOL_VERSION_1, 2), 0, stop.clone());
-    let mut dev = SerialDevice::from_port(slave, test_cfg(20));
+    let mut dev = SerialDevice::<Planar>::from_port(slave, test_cfg(20));
     let info = dev.configure().unwrap();
     assert_eq!(info.protocol_version, 0x0100);
     dev.activate().unwrap();
@@ -242,7 +255,7 @@ fn a_lost_feedback_is_recovered_by_resending() {
     let (master, slave) = pair();
     let stop = Arc::new(AtomicBool::new(false));
     let h = spawn_board(master, ack(PROTOCOL_VERSION, 2), 1, stop.clone());
-    let mut dev = SerialDevice::from_port(slave, test_cfg(20));
+    let mut dev = SerialDevice::<Planar>::from_port(slave, test_cfg(20));
     dev.configure().unwrap();
     dev.activate().unwrap();
     assert_eq!(dev.stats().resends, 1);
@@ -253,7 +266,7 @@ fn a_lost_feedback_is_recovered_by_resending() {
 #[test]
 fn silent_board_times_out() {
     let (_master, slave) = pair();
-    let mut dev = SerialDevice::from_port(
+    let mut dev = SerialDevice::<Planar>::from_port(
         slave,
         SerialConfig {
             handshake_timeout: Duration::from_millis(10),
@@ -286,7 +299,7 @@ fn a_silent_board_is_not_kept_braking_beyond_the_blind_bound() {
         watchdog_ms: 1000,
         ..Default::default()
     };
-    let mut dev = SerialDevice::from_port(slave, cfg);
+    let mut dev = SerialDevice::<Planar>::from_port(slave, cfg);
     dev.configure().unwrap();
     dev.activate().unwrap();
     let e = loop {
@@ -328,7 +341,7 @@ fn an_interrupt_ends_a_wait_at_once() {
         watchdog_ms: 1000,
         ..Default::default()
     };
-    let mut dev = SerialDevice::from_port(slave, cfg);
+    let mut dev = SerialDevice::<Planar>::from_port(slave, cfg);
     let flag = Arc::new(AtomicBool::new(false));
     dev.set_interrupt(Some(flag.clone()));
     dev.configure().unwrap();
@@ -373,7 +386,7 @@ fn the_release_must_be_confirmed_by_the_board() {
             true
         }),
     );
-    let mut dev = SerialDevice::from_port(slave, test_cfg(50));
+    let mut dev = SerialDevice::<Planar>::from_port(slave, test_cfg(50));
     dev.configure().unwrap();
     dev.activate().unwrap();
     dev.read().unwrap();
@@ -394,7 +407,7 @@ fn the_release_must_be_confirmed_by_the_board() {
     let (master, slave) = pair();
     let stop = Arc::new(AtomicBool::new(false));
     let h = spawn_board(master, ack(PROTOCOL_VERSION, 2), 0, stop.clone());
-    let mut dev = SerialDevice::from_port(slave, test_cfg(50));
+    let mut dev = SerialDevice::<Planar>::from_port(slave, test_cfg(50));
     dev.configure().unwrap();
     dev.activate().unwrap();
     dev.read().unwrap();
@@ -426,7 +439,7 @@ fn a_backwards_clock_shows_and_features_are_declared() {
             true
         }),
     );
-    let mut dev = SerialDevice::from_port(slave, test_cfg(50));
+    let mut dev = SerialDevice::<Planar>::from_port(slave, test_cfg(50));
     let di = dev.configure().unwrap();
     assert_eq!(
         di.sensors,
@@ -478,7 +491,7 @@ fn a_helloack_with_a_bad_field_is_named_not_taken_for_silence() {
     let (master, slave) = pair();
     let stop = Arc::new(AtomicBool::new(false));
     let h = spawn_board(master, ack(PROTOCOL_VERSION, 0), 0, stop.clone());
-    let mut dev = SerialDevice::from_port(slave, SerialConfig::default());
+    let mut dev = SerialDevice::<Planar>::from_port(slave, SerialConfig::default());
     let e = dev.configure().unwrap_err();
     assert_eq!(e.kind(), ErrorKind::Incompatible);
     assert_eq!(
@@ -522,7 +535,7 @@ fn a_helloack_of_another_major_and_length_names_both_versions() {
             }
         }
     });
-    let mut dev = SerialDevice::from_port(slave, SerialConfig::default());
+    let mut dev = SerialDevice::<Planar>::from_port(slave, SerialConfig::default());
     let e = dev.configure().unwrap_err();
     assert_eq!(e.kind(), ErrorKind::Incompatible);
     assert_eq!(
@@ -554,7 +567,7 @@ fn a_board_answering_each_command_with_the_previous_seq_is_named_and_released() 
                 true
             }),
         );
-        let mut dev = SerialDevice::from_port(slave, test_cfg(50));
+        let mut dev = SerialDevice::<Planar>::from_port(slave, test_cfg(50));
         dev.configure().unwrap();
         let e = if from == 1 {
             dev.activate().unwrap_err()
@@ -598,4 +611,243 @@ fn a_board_answering_each_command_with_the_previous_seq_is_named_and_released() 
             assert!(seen.iter().any(|c| c.enable()), "it braked before");
         }
     }
+}
+
+/// The HelloAck of a protocol 2.0 board of `counts.len()` brakes with these counts per
+/// revolution and torque limits (mN·m) and features.
+fn ack_of(counts: &[u32], limits: &[u16], features: u8) -> HelloAck {
+    HelloAck {
+        brakes: counts.len() as u8,
+        features,
+        counts_per_rev: PerBrake::from_slice(counts).unwrap(),
+        torque_limit_mnm: PerBrake::from_slice(limits).unwrap(),
+        gain_mnm_per_a: PerBrake::splat(1000, counts.len()).unwrap(),
+        ..ack(PROTOCOL_VERSION, 2)
+    }
+}
+
+/// Drive a board of `S::BRAKES` brakes through `Device<S>`: configure (its count and
+/// limits), activate, `ticks` commands of `torque`, release. Returns the last sample, the
+/// info and the commands the board received.
+fn drive_shape<S: Shape>(
+    info: HelloAck,
+    torque: S::Joint,
+    ticks: usize,
+) -> (Sensors<S>, DeviceInfo, Vec<Command>) {
+    let (master, slave) = pair();
+    let stop = Arc::new(AtomicBool::new(false));
+    let h = spawn_board(master, info, 0, stop.clone());
+    let mut dev = SerialDevice::<S>::from_port(slave, test_cfg(50));
+    let di = dev.configure().unwrap();
+    dev.activate().unwrap();
+    let mut last = None;
+    for _ in 0..ticks {
+        last = Some(dev.read().unwrap());
+        dev.write(&BrakeCommand::new(torque)).unwrap();
+    }
+    dev.deactivate().unwrap();
+    stop.store(true, Ordering::Relaxed);
+    let seen = h.join().unwrap();
+    assert_eq!(dev.stats().bad_frames, 0);
+    (last.unwrap(), di, seen)
+}
+
+/// Each brake's velocity is its own count step over 1 ms on its own counts per
+/// revolution, its angle the same number of steps, its hand torque its own.
+fn assert_per_brake<J: Vector>(q: J, qdot: J, torque: Option<J>, cpr: &[u32]) {
+    let ticks = q.get(0) / qdot.get(0) / 1e-3;
+    assert!(ticks > 1.0, "{q:?} {qdot:?}");
+    for (i, &c) in cpr.iter().enumerate() {
+        let per_count = std::f32::consts::TAU / c as f32;
+        let v = step(i) as f32 * per_count / 1e-3;
+        assert!(
+            (qdot.get(i) - v).abs() < 1e-4 * v.abs(),
+            "brake {i}: {qdot:?}"
+        );
+        let want_q = step(i) as f32 * per_count * ticks;
+        assert!((q.get(i) - want_q).abs() < 1e-4, "brake {i}: {q:?}");
+        let t = torque.unwrap().get(i);
+        assert!(
+            (t - (5 - 12 * i as i32) as f32 * 1e-3).abs() < 1e-6,
+            "{torque:?}"
+        );
+    }
+}
+
+/// A 1-brake board through `Device<Knob>`: the count and limit it states, its torque in
+/// mN·m on the wire (clamped to its limit), its angle and velocity back; the 2-D force
+/// the board sends (undeclared) is no 1-DOF device's hand force.
+#[test]
+fn a_one_brake_board_is_driven_as_a_knob() {
+    use hapbrake_core::shape::Knob;
+    let (s, info, seen) = drive_shape::<Knob>(ack_of(&[2048], &[400], 0), -0.25, 10);
+    assert_eq!(info.brakes, 1);
+    assert_eq!(info.counts(), [2048]);
+    assert_eq!(info.limits(), [0.4]);
+    assert_per_brake(s.q, s.qdot, s.hand_torque, &[2048]);
+    assert_eq!(s.hand_force, None);
+    let enabled: Vec<_> = seen.iter().filter(|c| c.enable()).collect();
+    assert_eq!(enabled.len(), 10);
+    assert!(enabled.iter().all(|c| c.torque_mnm == [-250]));
+    assert!(seen.iter().all(|c| c.torque_mnm.len() == 1));
+    let (_, _, seen) = drive_shape::<Knob>(ack_of(&[2048], &[400], 0), 3.0, 2);
+    assert!(seen.iter().any(|c| c.enable() && c.torque_mnm == [400]));
+    assert!(seen
+        .last()
+        .is_some_and(|c| !c.enable() && c.torque_mnm == [0]));
+}
+
+/// A 3-brake board through `Device<Spatial>`: per-brake counts and limits, distinct
+/// per-brake torques on the wire in order, distinct per-brake angles back in order.
+#[test]
+fn a_three_brake_board_is_driven_as_a_spatial_device() {
+    use hapbrake_core::shape::Spatial;
+    use hapbrake_core::Vec3;
+    let cpr = [4096, 8192, 2048];
+    let (s, info, seen) = drive_shape::<Spatial>(
+        ack_of(&cpr, &[1000, 565, 300], FEATURE_TORQUE),
+        Vec3::new(0.2, -0.4, 0.9),
+        10,
+    );
+    assert_eq!(info.brakes, 3);
+    assert_eq!(info.counts(), cpr);
+    assert_eq!(info.limits(), [1.0, 0.565, 0.3]);
+    assert_eq!(&info.torque_limit[3..], [0.0; 5]);
+    assert!(info.sensors.hand_torque && !info.sensors.hand_force);
+    assert_per_brake(s.q, s.qdot, s.hand_torque, &cpr);
+    assert_eq!(s.hand_force, None);
+    let enabled: Vec<_> = seen.iter().filter(|c| c.enable()).collect();
+    assert_eq!(enabled.len(), 10);
+    assert!(
+        enabled.iter().all(|c| c.torque_mnm == [200, -400, 300]),
+        "{:?}",
+        enabled[0]
+    );
+    assert!(seen
+        .last()
+        .is_some_and(|c| !c.enable() && c.torque_mnm == [0, 0, 0]));
+}
+
+const FEATURE_TORQUE: u8 = protocol::FEATURE_TORQUE_SENSOR;
+
+/// A 4-brake planar board with a force sensor through `Device<Planar4>`: its 2-D force
+/// is the device's hand force.
+#[test]
+fn a_four_brake_planar_board_reads_its_force() {
+    use hapbrake_core::shape::Planar4;
+    use hapbrake_core::Vec4;
+    let cpr = [4096, 4096, 1024, 1024];
+    let (s, info, seen) = drive_shape::<Planar4>(
+        ack_of(
+            &cpr,
+            &[500, 500, 500, 500],
+            protocol::FEATURE_FORCE_SENSOR | FEATURE_TORQUE,
+        ),
+        Vec4::new(0.1, 0.2, -0.3, -0.4),
+        5,
+    );
+    assert_eq!(info.counts(), cpr);
+    assert!(info.sensors.hand_force);
+    assert_eq!(s.hand_force, Some(Vec2::new(1.0, -2.0)));
+    assert_per_brake(s.q, s.qdot, s.hand_torque, &cpr);
+    assert!(seen
+        .iter()
+        .any(|c| c.enable() && c.torque_mnm == [100, 200, -300, -400]));
+}
+
+/// The generic two-brake shape `Dims<2, 2>` puts the same commands on the wire and reads
+/// the same samples, bit for bit, as the planar driver.
+#[test]
+fn the_generic_two_brake_shape_is_the_planar_driver() {
+    use hapbrake_core::shape::Dims;
+    let info = ack_of(&[4096, 1000], &[1000, 565], protocol::FEATURE_FORCE_SENSOR);
+    let t = Vec2::new(0.3, -2.0);
+    let (a, ia, sa) = drive_shape::<Planar>(info, t, 20);
+    let (b, ib, sb) = drive_shape::<Dims<2, 2>>(info, t, 20);
+    assert_eq!(ia, ib);
+    assert_eq!(sa, sb);
+    let bits = |v: Vec2| v.to_array().map(f32::to_bits);
+    assert_eq!(bits(a.q), bits(b.q));
+    assert_eq!(bits(a.qdot), bits(b.qdot));
+    assert_eq!(a.hand_force.map(bits), b.hand_force.map(bits));
+    assert_eq!(a.hand_torque.map(bits), b.hand_torque.map(bits));
+    assert_eq!(a.timestamp_us, b.timestamp_us);
+}
+
+/// A board of another count than the shape's is the mismatch naming both counts; a
+/// board with a (2-D) force sensor is refused for a device of 1 or 3 DOF.
+#[test]
+fn a_shape_refuses_another_count_and_a_force_sensor_of_other_dims() {
+    use hapbrake_core::shape::{Knob, Spatial};
+    fn configure<S: Shape>(info: HelloAck) -> SerialError {
+        let (master, slave) = pair();
+        let stop = Arc::new(AtomicBool::new(false));
+        let h = spawn_board(master, info, 0, stop.clone());
+        let mut dev = SerialDevice::<S>::from_port(slave, SerialConfig::default());
+        let e = dev.configure().unwrap_err();
+        assert!(dev.activate().is_err(), "not configured");
+        stop.store(true, Ordering::Relaxed);
+        let seen = h.join().unwrap();
+        assert!(seen.iter().all(|c| !c.enable()), "{seen:?}");
+        e
+    }
+    let count = |board: u8, version: &str, host: u8| {
+        format!("the board has {board} brake(s) (its HelloAck, protocol {version}), the configuration {host} (`brakes`: [brakes] torque_limit and gain have one entry per brake; the run loop drives {host}): connect the {host}-brake board the configuration describes, or build the board's firmware for {host} brakes (HAPBRAKE_BRAKES={host}, docs/board.md)")
+    };
+    for (e, board, version, host) in [
+        (configure::<Knob>(ack_n(2)), 2, "2.0", 1),
+        (configure::<Knob>(ack_n(3)), 3, "2.0", 1),
+        (configure::<Spatial>(ack_n(1)), 1, "2.0", 3),
+        (
+            configure::<Spatial>(ack(PROTOCOL_VERSION_1, 2)),
+            2,
+            "1.0",
+            3,
+        ),
+    ] {
+        assert!(
+            matches!(e, SerialError::BrakeCount { board: b, host: h, .. } if b == board && h == host),
+            "{e:?}"
+        );
+        assert_eq!(e.kind(), ErrorKind::Mismatch);
+        assert_eq!(e.to_string(), count(board, version, host));
+    }
+    let force = protocol::FEATURE_FORCE_SENSOR;
+    for (e, dof) in [
+        (configure::<Knob>(ack_of(&[4096], &[500], force)), 1),
+        (
+            configure::<Spatial>(ack_of(&[4096; 3], &[500; 3], force | FEATURE_TORQUE)),
+            3,
+        ),
+    ] {
+        assert!(
+            matches!(e, SerialError::ForceDims { dof: d } if d == dof),
+            "{e:?}"
+        );
+        assert_eq!(e.kind(), ErrorKind::Mismatch);
+        let line = e.to_string();
+        assert!(
+            line.contains("force sensor is 2-D") && line.contains(&format!("has {dof} DOF")),
+            "{line}"
+        );
+        assert!(!line.contains('\n'));
+    }
+}
+
+/// A protocol 1.0 board of one brake (two slots, the second unused) is driven as a knob:
+/// its commands keep the two slots, the second 0.
+#[test]
+fn a_protocol_1_0_board_of_one_brake_is_driven_as_a_knob() {
+    use hapbrake_core::shape::Knob;
+    let info = HelloAck {
+        counts_per_rev: [4096, 0].into(),
+        ..ack(PROTOCOL_VERSION_1, 1)
+    };
+    let (s, di, seen) = drive_shape::<Knob>(info, 0.5, 5);
+    assert_eq!(di.brakes, 1);
+    assert_eq!(di.counts(), [4096]);
+    assert_eq!(di.limits(), [1.0]);
+    assert_per_brake(s.q, s.qdot, s.hand_torque, &[4096]);
+    assert!(seen.iter().all(|c| c.torque_mnm.len() == 2));
+    assert!(seen.iter().any(|c| c.enable() && c.torque_mnm == [500, 0]));
 }
