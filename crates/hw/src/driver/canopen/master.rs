@@ -1,5 +1,12 @@
-//! [`CanopenDevice`]: two CiA 402 torque drives (one per brake) on a [`CanBus`],
-//! implementing [`hapbrake_core::Device`].
+//! [`CanopenDevice`]: `N` CiA 402 torque drives (one per brake, two by default) on a
+//! [`CanBus`], implementing [`hapbrake_core::Device`] of the shape with `N` brakes:
+//! `Device` (the paper's [`Planar`](hapbrake_core::shape::Planar)) for 2 drives,
+//! `Device<Knob>` for 1, `Device<Spatial>` for 3, `Device<Planar4>` for 4 (drive `i` is
+//! brake `i`: component `i` of the shape's per-brake vectors). Each is the
+//! `configure_nodes` / `activate_nodes` / `read_nodes` / `write_nodes` /
+//! `deactivate_nodes` lifecycle of the `N` drives, which any `N` of 1 … 8 also has without
+//! a shape; `configure` reports `N` brakes with each drive's increments per revolution and
+//! torque limit.
 //!
 //! - `configure()`: the EDS check of each drive that has one (`canopen.driveN.eds`,
 //!   [`planned_objects`] against [`super::eds`]); NMT pre-operational; by SDO: device type
@@ -51,6 +58,8 @@ use crate::wire::can::CanFrame;
 use crate::wire::canopen::cia402::{self, State};
 use crate::wire::canopen::emcy::Severity;
 use crate::wire::canopen::*;
+use hapbrake_core::shape::{Knob, Planar4, Shape, Spatial};
+use hapbrake_core::vector::Vector;
 use hapbrake_core::{BrakeCommand, Device, DeviceError, DeviceInfo, Sensors, Vec2};
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
@@ -952,9 +961,9 @@ impl<B: CanBus, const N: usize> SdoLink for CanopenDevice<B, N> {
     }
 }
 
-/// The lifecycle of the `N` drives: what [`Device`] does for `N` = 2, with per-drive
-/// arrays in place of [`Sensors`] and [`BrakeCommand`] (whose [`Vec2`] is the 2-DOF
-/// device's).
+/// The lifecycle of the `N` drives: what [`Device`] does for `N` = 1 … 4 (the shape of
+/// `N` brakes), with per-drive arrays in place of [`Sensors`] and [`BrakeCommand`], for
+/// any `N` of 1 … [`MAX_NODES`].
 impl<B: CanBus, const N: usize> CanopenDevice<B, N> {
     /// The node ids: 1 ≤ `N` ≤ [`MAX_NODES`], each 1–127, distinct, not the host's.
     fn check_ids(&self) -> Result<(), CanopenDeviceError> {
@@ -1031,33 +1040,34 @@ impl<B: CanBus, const N: usize> CanopenDevice<B, N> {
     }
 }
 
+impl<B: CanBus, const N: usize> CanopenDevice<B, N> {
+    /// The [`DeviceInfo`] of the `N` configured drives: CiA 402, `N` brakes, each
+    /// drive's increments per revolution and torque limit (its rated torque 0x6076 times
+    /// its max torque 0x6072, N·m), no hand sensors.
+    fn nodes_info(&self) -> DeviceInfo {
+        let counts: [u32; N] = core::array::from_fn(|i| self.nodes[i].increments_per_rev);
+        let limits: [f32; N] = core::array::from_fn(|i| {
+            let n = &self.nodes[i];
+            (f64::from(n.rated_mnm) * f64::from(n.max_permille) * 1e-6) as f32
+        });
+        let (counts_per_rev, torque_limit) = DeviceInfo::per_brake(&counts, &limits);
+        DeviceInfo {
+            protocol_version: 402,
+            brakes: N as u8,
+            counts_per_rev,
+            torque_limit,
+            // CiA 402 drives carry no hand sensors
+            sensors: hapbrake_core::SensorSet::NONE,
+        }
+    }
+}
+
 impl<B: CanBus> Device for CanopenDevice<B, 2> {
     type Error = CanopenDeviceError;
 
     fn configure(&mut self) -> Result<DeviceInfo, CanopenDeviceError> {
         self.configure_nodes()?;
-        let info = DeviceInfo {
-            protocol_version: 402,
-            brakes: 2,
-            counts_per_rev: DeviceInfo::per_brake(
-                &[
-                    self.nodes[0].increments_per_rev,
-                    self.nodes[1].increments_per_rev,
-                ],
-                &[],
-            )
-            .0,
-            torque_limit: DeviceInfo::per_brake(
-                &[],
-                &[0, 1].map(|i| {
-                    let n = &self.nodes[i];
-                    (f64::from(n.rated_mnm) * f64::from(n.max_permille) * 1e-6) as f32
-                }),
-            )
-            .1,
-            // CiA 402 drives carry no hand sensors
-            sensors: hapbrake_core::SensorSet::NONE,
-        };
+        let info = self.nodes_info();
         self.info = Some(info);
         Ok(info)
     }
@@ -1086,6 +1096,55 @@ impl<B: CanBus> Device for CanopenDevice<B, 2> {
         self.deactivate_nodes()
     }
 }
+
+/// `Device<$shape>` for the master of `$n` drives (one per brake of the shape, drive `i`
+/// brake `i`), on the `*_nodes` lifecycle.
+macro_rules! shaped_device {
+    ($n:literal, $shape:ty) => {
+        impl<B: CanBus> Device<$shape> for CanopenDevice<B, $n> {
+            type Error = CanopenDeviceError;
+
+            fn configure(&mut self) -> Result<DeviceInfo, CanopenDeviceError> {
+                self.configure_nodes()?;
+                let info = self.nodes_info();
+                self.info = Some(info);
+                Ok(info)
+            }
+
+            fn activate(&mut self) -> Result<(), CanopenDeviceError> {
+                self.activate_nodes()
+            }
+
+            fn read(&mut self) -> Result<Sensors<$shape>, CanopenDeviceError> {
+                let f = self.read_nodes()?;
+                let node = |i: usize| f.nodes.get(i).copied().unwrap_or_default();
+                Ok(Sensors {
+                    timestamp_us: f.timestamp_us,
+                    q: Vector::from_fn(|i| node(i).q),
+                    qdot: Vector::from_fn(|i| node(i).qdot),
+                    hand_torque: None,
+                    hand_force: None,
+                })
+            }
+
+            fn write(
+                &mut self,
+                command: &BrakeCommand<<$shape as Shape>::Joint>,
+            ) -> Result<(), CanopenDeviceError> {
+                let t = command.torque;
+                self.write_nodes(command.enable, core::array::from_fn(|i| t.get(i)))
+            }
+
+            fn deactivate(&mut self) -> Result<(), CanopenDeviceError> {
+                self.deactivate_nodes()
+            }
+        }
+    };
+}
+
+shaped_device!(1, Knob);
+shaped_device!(3, Spatial);
+shaped_device!(4, Planar4);
 
 impl<B: CanBus, const N: usize> CanopenDevice<B, N> {
     /// [`Device::activate`] of the `N` drives: controlword sequencing (with fault reset)

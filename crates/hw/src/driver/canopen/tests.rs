@@ -5,7 +5,7 @@ use crate::driver::can::CanBus;
 use crate::peer::canopen::{self as drive, DriveConfig, DriveSession};
 use crate::wire::can::CanFrame;
 use crate::wire::canopen::*;
-use hapbrake_core::{BrakeCommand, Device, DeviceError, ErrorKind, Vec2};
+use hapbrake_core::{BrakeCommand, Device, DeviceError, ErrorKind, Sensors, Vec2};
 use master::sent_before_start;
 use std::collections::VecDeque;
 use std::time::Duration;
@@ -35,6 +35,8 @@ struct SimBus {
     deaf_to_start: Option<usize>,
     /// The heartbeats of this node are lost (the test sends its own).
     mute_heartbeats_of: Option<u8>,
+    /// Drive `i` moves `i + 1` times as fast as the first (distinct feedback per drive).
+    spread: bool,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -95,13 +97,14 @@ impl CanBus for SimBus {
             if self.warn_at_sync == Some(self.syncs) {
                 self.drives[0].warn(0x4210, &mut |g| out.push(g));
             }
-            for d in &mut self.drives {
+            for (i, d) in self.drives.iter_mut().enumerate() {
                 let k = match self.frozen_after {
                     Some(n) => self.syncs.min(n),
                     None => self.syncs,
                 };
-                let p = if self.moving { k as i32 * 10 } else { 0 };
-                d.set_feedback(p, if self.moving { 10_000 } else { 0 });
+                let m = if self.spread { i as i32 + 1 } else { 1 };
+                let p = if self.moving { k as i32 * 10 * m } else { 0 };
+                d.set_feedback(p, if self.moving { 10_000 * m } else { 0 });
                 d.transmit_pdos(&mut |g| out.push(g));
             }
         }
@@ -141,6 +144,7 @@ fn bus_of<const K: usize>(descs: [drive::DriveDescription; K]) -> SimBus {
         late_started: Vec::new(),
         deaf_to_start: None,
         mute_heartbeats_of: None,
+        spread: false,
     }
 }
 
@@ -980,4 +984,104 @@ fn one_of_three_heartbeats_stopping_releases_every_node() {
         assert_eq!(d.output_permille(), 0);
         assert_eq!(d.state(), cia402::State::ReadyToSwitchOn);
     }
+}
+
+/// Three drives through `Device<Spatial>`: the info names each drive's increments and
+/// torque limit, brake `i`'s torque reaches drive `i` (‰ of its own rated torque), and
+/// drive `i`'s angle and velocity come back as component `i`.
+#[test]
+fn three_drives_are_a_spatial_device() {
+    use hapbrake_core::shape::Spatial;
+    use hapbrake_core::Vec3;
+    let (incs, rated, max) = ([4096, 8192, 2048], [1000, 2000, 500], [1000, 400, 800]);
+    let descs: [_; 3] = std::array::from_fn(|i| {
+        drive::DriveDescription::from(DriveConfig {
+            node: i as u8 + 1,
+            rated_torque_mnm: rated[i],
+            max_torque_permille: max[i],
+            increments_per_rev: incs[i],
+            heartbeat_ms: 0,
+        })
+    });
+    let mut b = bus_of(descs);
+    b.spread = true;
+    let mut dev = n_master(b, cfg(), [1, 2, 3]);
+    let info = Device::<Spatial>::configure(&mut dev).unwrap();
+    assert_eq!(info.brakes, 3);
+    assert_eq!(info.counts(), incs);
+    let want = [1.0, 0.8, 0.4];
+    for (l, w) in info.limits().iter().zip(want) {
+        assert!((l - w).abs() < 1e-6, "{:?}", info.limits());
+    }
+    Device::<Spatial>::activate(&mut dev).unwrap();
+    let torque = Vec3::new(0.3, -0.5, 0.2);
+    let mut prev = None;
+    for _ in 0..10 {
+        let s: Sensors<Spatial> = dev.read().unwrap();
+        prev = Some(s);
+        dev.write(&BrakeCommand::new(torque)).unwrap();
+    }
+    let out: Vec<i16> = dev
+        .bus()
+        .drives
+        .iter()
+        .map(|d| d.output_permille())
+        .collect();
+    assert_eq!(out, [300, -250, 400]);
+    let s: Sensors<Spatial> = dev.read().unwrap();
+    let prev = prev.unwrap();
+    for (i, &inc) in incs.iter().enumerate() {
+        let per_inc = std::f32::consts::TAU / inc as f32;
+        let v = 10_000.0 * (i as f32 + 1.0) * per_inc;
+        assert!((s.qdot[i] - v).abs() < 1e-3 * v, "brake {i}: {:?}", s.qdot);
+        let step = (s.q[i] - prev.q[i]) / per_inc;
+        assert!(
+            (step - 10.0 * (i as f32 + 1.0)).abs() < 1e-2,
+            "brake {i}: {step}"
+        );
+    }
+    assert_eq!((s.hand_force, s.hand_torque), (None, None));
+    Device::<Spatial>::deactivate(&mut dev).unwrap();
+    assert!(dev
+        .bus()
+        .drives
+        .iter()
+        .all(|d| d.output_permille() == 0 && d.state() == cia402::State::ReadyToSwitchOn));
+}
+
+/// One drive through `Device<Knob>` and four through `Device<Planar4>`: the shapes'
+/// commands reach their drives.
+#[test]
+fn one_and_four_drives_are_a_knob_and_a_planar4_device() {
+    use hapbrake_core::shape::{Knob, Planar4};
+    use hapbrake_core::Vec4;
+    let mut knob = n_master(bus_of([desc(7)]), cfg(), [7]);
+    let info = Device::<Knob>::configure(&mut knob).unwrap();
+    assert_eq!((info.brakes, info.counts()), (1, &[4096][..]));
+    Device::<Knob>::activate(&mut knob).unwrap();
+    for _ in 0..3 {
+        let _: Sensors<Knob> = knob.read().unwrap();
+        knob.write(&BrakeCommand::new(-0.125f32)).unwrap();
+    }
+    assert_eq!(knob.bus().drives[0].output_permille(), -125);
+    Device::<Knob>::deactivate(&mut knob).unwrap();
+    assert_eq!(knob.bus().drives[0].output_permille(), 0);
+
+    let ids = [1, 2, 3, 4];
+    let mut p4 = n_master(bus_of(ids.map(desc)), cfg(), ids);
+    assert_eq!(Device::<Planar4>::configure(&mut p4).unwrap().brakes, 4);
+    Device::<Planar4>::activate(&mut p4).unwrap();
+    for _ in 0..3 {
+        let _: Sensors<Planar4> = p4.read().unwrap();
+        p4.write(&BrakeCommand::new(Vec4::new(0.1, -0.2, 0.3, -0.4)))
+            .unwrap();
+    }
+    let out: Vec<i16> = p4
+        .bus()
+        .drives
+        .iter()
+        .map(|d| d.output_permille())
+        .collect();
+    assert_eq!(out, [100, -200, 300, -400]);
+    Device::<Planar4>::deactivate(&mut p4).unwrap();
 }
