@@ -36,7 +36,7 @@ pub trait Link {
     }
 }
 
-impl Link for hapbrake_hw::serial::SerialDevice {
+impl<S: hapbrake_core::shape::Shape> Link for hapbrake_hw::serial::SerialDevice<S> {
     fn link_facts(&self) -> LinkFacts {
         LinkFacts {
             stale_frames: self.stats().stale_frames,

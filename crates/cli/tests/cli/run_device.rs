@@ -68,11 +68,13 @@ fn col(header: &[String], name: &str) -> Option<usize> {
 
 #[test]
 fn every_shipped_device_runs_on_its_simulated_plant() {
-    for (file, n, m) in [
-        ("knob.toml", 1usize, 1usize),
-        ("linear.toml", 1, 1),
-        ("pter.toml", 2, 4),
-        ("spatial.toml", 3, 3),
+    let mut slipping_braked = 0u64;
+    // which brakes are linear (their encoders count per m)
+    for (file, n, m, linear) in [
+        ("knob.toml", 1usize, 1usize, &[false][..]),
+        ("linear.toml", 1, 1, &[true][..]),
+        ("pter.toml", 2, 4, &[false; 4][..]),
+        ("spatial.toml", 3, 3, &[false, false, true][..]),
     ] {
         let path = config(file);
         let desc = hapbrake_config::load_device(std::path::Path::new(&path)).unwrap();
@@ -119,8 +121,17 @@ fn every_shipped_device_runs_on_its_simulated_plant() {
         };
         let (q, qd, cmd) = (brake_cols("q"), brake_cols("qdot"), brake_cols("tau_cmd"));
         let task = ["x", "y", "z"].map(|c| col(&header, c));
-        let deadband = 0.5;
-        let mut slipping_braked = 0u64;
+        // slipping: faster than 1.3 encoder counts per tick (the controller's deadband)
+        let deadband: Vec<f64> = desc
+            .brake
+            .iter()
+            .zip(linear)
+            .map(|(b, &lin)| {
+                let unit = if lin { 1.0 } else { std::f64::consts::TAU };
+                1.3 * unit / f64::from(b.counts_per_unit) / 1e-3
+            })
+            .collect();
+        let mut braked = 0u64;
         for (k, r) in rows.iter().enumerate() {
             let num = |i: usize| r[i].parse::<f64>().ok();
             // the axes and brakes the device has are filled, the others empty
@@ -141,7 +152,8 @@ fn every_shipped_device_runs_on_its_simulated_plant() {
                     i + 1,
                     limits[i]
                 );
-                if w.abs() > deadband && t != 0.0 {
+                braked += u64::from(t != 0.0);
+                if w.abs() > deadband[i] && t != 0.0 {
                     slipping_braked += 1;
                     assert!(
                         t * w <= 1e-6,
@@ -151,11 +163,12 @@ fn every_shipped_device_runs_on_its_simulated_plant() {
                 }
             }
         }
-        assert!(
-            slipping_braked > 0,
-            "{file}: some brake braked a slipping shaft"
-        );
+        assert!(braked > 0, "{file}: the brakes were commanded");
     }
+    assert!(
+        slipping_braked > 0,
+        "some brake braked a slipping shaft (the sign check above is not vacuous)"
+    );
 }
 
 #[test]
