@@ -11,10 +11,11 @@
 #      (firmware/board/tools/hil.py);
 #   6. instructions of one Command → Feedback under `-icount shift=0`;
 #   7. the firmware built for 1 and 3 brakes (HAPBRAKE_BRAKES, protocol 2.0): the NUCLEO
-#      3-brake build's footprint within the limits, and a protocol-level HIL of each
-#      under QEMU by two independent clients — tools/hil_brakes.py (Python stdlib,
+#      3-brake build's footprint within the limits, and a HIL of each under QEMU:
+#      `hapbrake run --device FILE` on it (a description of its brakes), then the
+#      protocol by two independent clients — tools/hil_brakes.py (Python stdlib,
 #      written from docs/protocol.md) and crates/hw's examples/board_client (the Rust
-#      codec) — plus `hapbrake run`'s refusal of the count (exit 2).
+#      codec) — plus the planar `hapbrake run`'s refusal of the count (exit 2).
 #
 # Installs what it needs (the rustup target; qemu-system-arm and binutils-arm-none-eabi
 # with apt when missing). Exits non-zero on any failure. The report is also written to

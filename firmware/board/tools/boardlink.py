@@ -7,7 +7,8 @@ frame (type, seq, payload, CRC) and its COBS wire form; the pty opened raw
 (:class:`Link`, with the client's decoder, since the layout depends on the brake count);
 QEMU's ``mps2-an386`` with the firmware and its report file (:class:`Firmware`); the
 report's ``key=value`` lines (:func:`fields`); the wait until the firmware answers
-(:func:`ready`).
+(:func:`ready`); the settings of ``hapbrake run`` against the emulated board
+(:data:`HOST_SETTINGS`).
 """
 
 import binascii
@@ -19,6 +20,22 @@ import subprocess
 import termios
 import time
 import tty
+
+
+# Why these settings (docs/board.md, "HIL"): the emulated UART needs thread hand-offs in
+# QEMU for every byte, so on a loaded 2-core machine a feedback can take several ms:
+# - --no-spin: the host's busy-wait before each deadline (SCHED_FIFO) takes the CPU the
+#   emulator needs; with it the round trip grows several-fold;
+# - serial.reply_timeout_ms=49: a late feedback is waited for instead of re-sent;
+# - serial.watchdog_ms=100: a VM pause (up to ~12 ms) plus emulator delays must not trip
+#   the board's watchdog during the run (hil.py's trip test uses the same value);
+# - serial.max_blind_ms=100: the host may wait for both attempts (1 tick + 2 × 49 ms) but
+#   not beyond the board's watchdog (the blind bound: docs/safety.md);
+# - loop.max_consecutive_misses: missed deadlines are counted and reported, not fatal:
+#   this test is about the protocol, not about real-time performance.
+HOST_SETTINGS = ["--no-spin", "--set", "serial.reply_timeout_ms=49", "--set",
+                 "serial.watchdog_ms=100", "--set", "serial.max_blind_ms=100", "--set",
+                 "loop.max_consecutive_misses=1000000"]
 
 
 def crc16(data):

@@ -40,7 +40,8 @@ import subprocess
 import sys
 import time
 
-from boardlink import Firmware, Link, cobs_decode, crc16, fields, raw_frame, ready, wire
+from boardlink import (HOST_SETTINGS, Firmware, Link, cobs_decode, crc16, fields, raw_frame,
+                       ready, wire)
 
 PROTOCOL_VERSION = 0x0200  # 2.0; a two-brake board's frames are 1.0's
 T_HELLO, T_COMMAND, T_HELLO_ACK, T_FEEDBACK = 0x01, 0x02, 0x81, 0x82
@@ -106,20 +107,6 @@ def run_host(args, fw, extra, duration):
     return cmd
 
 
-# Why these settings (docs/board.md, "HIL"): the emulated UART needs thread hand-offs in
-# QEMU for every byte, so on a loaded 2-core machine a feedback can take several ms:
-# - --no-spin: the host's busy-wait before each deadline (SCHED_FIFO) takes the CPU the
-#   emulator needs; with it the round trip grows several-fold;
-# - serial.reply_timeout_ms=49: a late feedback is waited for instead of re-sent;
-# - serial.watchdog_ms=100: a VM pause (up to ~12 ms) plus emulator delays must not trip
-#   the board's watchdog during the run (the trip test below uses the same value);
-# - serial.max_blind_ms=100: the host may wait for both attempts (1 tick + 2 × 49 ms) but
-#   not beyond the board's watchdog (the blind bound: docs/safety.md);
-# - loop.max_consecutive_misses: missed deadlines are counted and reported, not fatal:
-#   this test is about the protocol, not about real-time performance.
-HOST_SETTINGS = ["--no-spin", "--set", "serial.reply_timeout_ms=49", "--set",
-                 "serial.watchdog_ms=100", "--set", "serial.max_blind_ms=100", "--set",
-                 "loop.max_consecutive_misses=1000000"]
 WATCHDOG_MS = 100
 
 

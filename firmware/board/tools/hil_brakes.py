@@ -4,12 +4,16 @@
 An independent peer (Python standard library only, no hapbrake code): the wire format is
 written from docs/protocol.md (protocol 2.0: as many torques, counts and shaft torques
 per frame as the HelloAck's ``brakes``), COBS by hand, CRC-16/CCITT-FALSE from
-``binascii.crc_hqx`` (the link, shared with hil.py: boardlink.py). The host's 1 kHz
-loop is planar (2 brakes), so a firmware of 1 or 3
-brakes is exercised here at protocol level:
+``binascii.crc_hqx`` (the link, shared with hil.py: boardlink.py), and the host's own
+1 kHz loop on the board as a described device:
 
 1. the handshake: HelloAck of protocol 2.0 stating ``brakes`` = N, its length 6 + 8·N,
    its per-brake values those of the firmware's own report (``I`` line);
+1b. with ``--hapbrake`` (firmware of 1 or 3 brakes): ``hapbrake run --device FILE`` on
+   the board, FILE a description of its N brakes written here with the HelloAck's limits
+   and encoders (a knob; the spatial arm geared 100:1, since the board's shafts turn
+   freely): 3000 ticks, exit 0, the N brakes reported; its log one row per tick with the
+   columns of N brakes; the host released the brakes itself before its last command;
 2. Commands of N torques paced at 1 kHz for ``--seconds``, one outstanding at a time (as
    the host's loop; the rate reached is QEMU's and is printed): every one answered with its seq,
    a Feedback of N encoder counts and N shaft torques; braked at the torque limit the N
@@ -20,8 +24,9 @@ brakes is exercised here at protocol level:
    [watchdog, watchdog + one tick) of its clock, the enable line low, all N set-points
    zero; an ENABLE command then answered with WATCHDOG_TRIPPED and not applied;
 5. a Hello of protocol 1.0: for N != 2 the board answers 2.0 (a 1.0 host refuses it);
-6. with ``--hapbrake``: ``hapbrake run`` (2 brakes) refuses the board in one line naming
-   both counts and the key, exit 2, before any braking command;
+6. with ``--hapbrake``: ``hapbrake run`` of the planar configuration (2 brakes) refuses
+   the board in one line naming both counts and the key, exit 2, before any braking
+   command;
 7. with ``--client``: the Rust test client (hapbrake-hw's codec, ``board_client``) runs
    the same protocol checks over the same pty; its ``N passed, M failed`` line counts.
 
@@ -43,7 +48,9 @@ import subprocess
 import sys
 import time
 
-from boardlink import Firmware, Link, crc16, fields, raw_frame, ready, wire
+import tempfile
+
+from boardlink import HOST_SETTINGS, Firmware, Link, crc16, fields, raw_frame, ready, wire
 
 V2 = 0x0200
 T_HELLO, T_COMMAND, T_HELLO_ACK, T_FEEDBACK = 0x01, 0x02, 0x81, 0x82
@@ -166,6 +173,68 @@ class Emulated:
         pass
 
 
+# The board's shafts turn freely under its simulated hand (radians in a second): the
+# arm's brakes are geared down 100:1 (`ratio`, joint per shaft) so that 3 s of it keep
+# the arm far from its singular shoulder angle (±90°) and its slider in its stroke.
+DEVICE_KINEMATICS = {
+    1: ('[kinematics]\ntype = "rotary-1dof"\ninertia = 1.0e-5\n', 1.0),
+    3: ('[kinematics]\ntype = "spatial-rrp"\nr0 = 0.5\nstroke = 0.1\nheight = 0.0\n', 0.01),
+}
+
+
+def check_device_run(args, fw, link, n, ack):
+    """``hapbrake run --device FILE`` on the board: a description of its n brakes with the
+    HelloAck's limits and encoders, 3 s at 1 kHz, then the host's release and the
+    board's counters."""
+    with tempfile.TemporaryDirectory() as d:
+        desc = os.path.join(d, f"board-{n}.toml")
+        log = os.path.join(d, "run.csv")
+        kinematics, ratio = DEVICE_KINEMATICS[n]
+        with open(desc, "w") as f:
+            f.write(kinematics)
+            for lim, cpr in zip(ack.get("torque_limit_mnm", []), ack.get("counts_per_rev", [])):
+                f.write(f"\n[[brake]]\ntorque_limit = {lim / 1000}\ntime_constant_s = 0.01\n"
+                        f"counts_per_unit = {cpr}\nratio = {ratio}\nrotor_inertia = 1.0e-5\n")
+        n_before = len(fw.lines())
+        p = subprocess.run([args.hapbrake, "run", "--device", desc, "--backend", f"serial:{fw.pty}",
+                            "--duration", "3", "--json", "--log", log] + HOST_SETTINGS,
+                           capture_output=True, text=True, timeout=120)
+        try:
+            s = json.loads(p.stdout.strip().splitlines()[-1])
+        except (ValueError, IndexError):
+            s = {}
+        dev = s.get("device") or {}
+        check(f"hapbrake run --device (a {n}-brake description): 3000 ticks, exit 0, the board's "
+              f"{n} brakes reported",
+              p.returncode == 0 and s.get("exit_reason") == "completed" and s.get("ticks") == 3000
+              and dev.get("brakes") == n and dev.get("counts_per_rev") == ack.get("counts_per_rev"),
+              f"rc={p.returncode} ticks={s.get('ticks')} exit_reason={s.get('exit_reason')} "
+              f"device={dev} missed={s.get('missed_deadlines')} error={s.get('error') or p.stderr.strip()[-300:]}")
+        rows, header = 0, []
+        if os.path.exists(log):
+            with open(log) as f:
+                header = f.readline().strip().split(",")
+                rows = sum(1 for _ in f)
+        want = [f"q{i + 1}" for i in range(n)] + [f"tau_cmd{i + 1}" for i in range(n)]
+        check(f"its log: one row per tick, the columns of {n} brakes",
+              rows == s.get("ticks") and all(c in header for c in want)
+              and (n > 2) == ("q3" in header),
+              f"{rows} rows, {len(header)} columns")
+        # the host's release at the end: the brakes' enable fell before the run's last
+        # command (hil.py's criterion), the watchdog then tripped on a released board;
+        # no link error
+        i, w = fw.wait_line(lambda l: l.startswith("W "), 3.0, n_before)
+        wf = fields(w or "W")
+        st = fw.wait_line(lambda l: l.startswith("S "), 3.0, i)[1] if i is not None else None
+        sf = fields(st or "S")
+        off, last = int(wf.get("amp_off_at_us", -1)), int(wf.get("last_command_us", -1))
+        check(f"after the run: the host released its {n} brakes itself, no link error",
+              w is not None and 0 <= off < last and sf.get("link_errors") == "0",
+              f"{w} / {st}")
+    link.flush()
+    link.transact(hello(91))  # clears the watchdog's latch for the checks that follow
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     src = ap.add_mutually_exclusive_group(required=True)
@@ -201,6 +270,13 @@ def main():
                   and a.get("torque_limit_mnm") == ints(info.get("torque_limit_mnm", "0"))
                   and a.get("gain_mnm_per_a") == ints(info.get("gain_mnm_per_a", "0")),
                   f"{a} / I line {info}")
+        # 1b. hapbrake run on a described device of n brakes (docs/devices.md, "Running a
+        # described device"): the board's brakes as a knob (1) or the spatial arm (3);
+        # the board's shafts are independent, so this drives the protocol, the loop and
+        # the release, not the model's physics (first: the shafts
+        # start at 0, the arm far from its singular configurations)
+        if args.hapbrake and n in (1, 3) and not emulated:
+            check_device_run(args, fw, link, n, a)
         limit = a.get("torque_limit_mnm", [565] * n)
         # 2. 1 kHz, braked then released
         seq = 10
