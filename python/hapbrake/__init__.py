@@ -78,6 +78,7 @@ def run(
     no_spin=False,
     naive_sleep=False,
     lockstep=False,
+    device=None,
 ):
     """Run the real-time control loop (``hapbrake run``) and return its RunResult.
 
@@ -90,7 +91,10 @@ def run(
     mlockall, CPU pinning: note that mlockall, when granted, stays in force for the
     process), --no-spin and --naive-sleep. lockstep: the command line's --lockstep ("sim"
     only): the loop on virtual time, as fast as it computes, the same numbers as on the
-    wall clock without a missed deadline.
+    wall clock without a missed deadline. device: a device description (TOML path, the
+    command line's --device: a knob, a linear brake, the spatial arm, PTER;
+    docs/devices.md) driven instead of the configuration's planar device, on "sim" or
+    "serial:PATH"; its log names the axes and brakes it has (docs/log.md).
 
     The loop runs on a thread of its own with the GIL released. Ctrl-C (SIGINT) raises
     KeyboardInterrupt once the loop has stopped with the brakes released and its log
@@ -115,6 +119,7 @@ def run(
             no_spin,
             naive_sleep,
             lockstep,
+            device,
         )
     finally:
         if restore is not None:

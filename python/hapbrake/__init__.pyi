@@ -258,9 +258,11 @@ def run(
     no_spin: bool = False,
     naive_sleep: bool = False,
     lockstep: bool = False,
+    device: Optional[_Path] = None,
 ) -> RunResult:
-    """The real-time control loop (``hapbrake run``). duration: s. Ctrl-C raises
-    KeyboardInterrupt (its ``result`` the RunResult) after the brakes are released."""
+    """The real-time control loop (``hapbrake run``). duration: s. device: a device
+    description (``--device FILE``). Ctrl-C raises KeyboardInterrupt (its ``result`` the
+    RunResult) after the brakes are released."""
 
 def read_log(path: _Path) -> Dict[str, np.ndarray]:
     """A CSV log (``run --log``, ``sim --log``) as one array per column."""

@@ -37,6 +37,30 @@ def test_the_summary_has_the_binarys_keys(cli, tmp_path):
         assert got[k] == want[k], k
 
 
+CONFIGS = os.path.join(os.path.dirname(__file__), "..", "..", "configs")
+
+
+def test_a_described_device_runs_and_logs_its_own_axes(tmp_path):
+    # the spatial arm: 3 brakes, 3 task axes; its log has z and q3, no fourth brake
+    log = tmp_path / "arm.csv"
+    arm = os.path.join(CONFIGS, "spatial.toml")
+    r = hapbrake.run(device=arm, lockstep=True, controller="bounded", log=log, no_rt=True)
+    s = r.summary
+    assert r.exit_code == 0 and s["exit_reason"] == "completed" and s["ticks"] == 3000
+    assert s["device_file"] == arm and s["device"]["brakes"] == 3
+    rows = hapbrake.read_log(log)
+    assert len(rows["t"]) == 3000
+    assert not np.isnan(rows["z"]).any() and not np.isnan(rows["q3"]).any()
+    assert np.isnan(rows["q4"]).all(), "no fourth brake: empty, not 0"
+    # the knob: one axis, one brake; y and q2 empty
+    knob = hapbrake.run(device=os.path.join(CONFIGS, "knob.toml"), lockstep=True,
+                        log=tmp_path / "knob.csv", no_rt=True)
+    rows = hapbrake.read_log(tmp_path / "knob.csv")
+    assert knob.exit_code == 0 and "z" not in rows
+    assert np.isnan(rows["y"]).all() and np.isnan(rows["q2"]).all()
+    assert not np.isnan(rows["q1"]).any()
+
+
 def test_errors_before_the_loop_raise(tmp_path):
     with pytest.raises(hapbrake.ConfigError, match="--duration -1 is invalid"):
         hapbrake.run(duration=-1)

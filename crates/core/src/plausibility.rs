@@ -182,9 +182,8 @@ pub fn check_speed<J: Vector>(qdot: J, limit_rad_s: Real) -> Result<(), Implausi
 /// The first shaft whose angle moved by more than `limit_rad` from `prev` to `q` (a NaN
 /// change or limit exceeds).
 pub fn check_jump<J: Vector>(prev: J, q: J, limit_rad: Real) -> Result<(), Implausible> {
-    let d = (q - prev).abs();
     for joint in 0..J::DIM {
-        let delta_rad = d.get(joint);
+        let delta_rad = libm::fabsf(q.get(joint) - prev.get(joint));
         if !(delta_rad <= limit_rad) {
             return Err(Implausible::Jump {
                 joint,

@@ -58,7 +58,7 @@ fn result(py: Python<'_>, r: &Done) -> PyResult<Py<RunResult>> {
 
 /// Run the real-time control loop (`hapbrake run`).
 #[pyfunction]
-#[pyo3(signature = (config=None, backend="sim", duration=None, controller=None, log=None, force=false, no_rt=false, no_spin=false, naive_sleep=false, lockstep=false))]
+#[pyo3(signature = (config=None, backend="sim", duration=None, controller=None, log=None, force=false, no_rt=false, no_spin=false, naive_sleep=false, lockstep=false, device=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn run(
     py: Python<'_>,
@@ -72,6 +72,7 @@ pub fn run(
     no_spin: bool,
     naive_sleep: bool,
     lockstep: bool,
+    device: Option<std::path::PathBuf>,
 ) -> PyResult<Py<RunResult>> {
     let config = or_default(config)?;
     let controller = controller
@@ -82,6 +83,7 @@ pub fn run(
         .transpose()?;
     let args = RunArgs {
         backend: parse_backend(backend)?,
+        device,
         cfg: config.args(),
         controller,
         duration,

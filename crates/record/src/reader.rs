@@ -4,6 +4,7 @@
 use std::io::{self, Read};
 
 use crate::record::Record;
+use crate::axes::{AxisRecord, AXIS_COLUMNS};
 use crate::scene::{SceneRecord, SCENE_COLUMNS};
 
 /// Why a log could not be read: one line naming what is wrong.
@@ -119,6 +120,41 @@ impl<R: Read> RecordReader<R> {
                     Ok(None)
                 };
                 Some(r.and_then(|r| s.map(|s| (r, s))))
+            }
+            Err(e) => Some(Err(error(e, &self.columns))),
+        })
+    }
+}
+
+impl<R: Read> RecordReader<R> {
+    /// Whether the log has the axis columns ([`AXIS_COLUMNS`]: a device of a third task
+    /// axis or more than two brakes, docs/log.md "Other devices").
+    pub fn has_axes(&self) -> bool {
+        AXIS_COLUMNS.iter().all(|c| self.has_column(c))
+    }
+
+    /// The rows with their axis columns (`None` for a log without them), in order; an
+    /// error names its line and column.
+    pub fn axis_records(
+        &mut self,
+    ) -> impl Iterator<Item = Result<(Record, Option<AxisRecord>), ReadError>> + '_ {
+        let mut row = csv::StringRecord::new();
+        let header = csv::StringRecord::from(self.columns.clone());
+        let axes = self.has_axes();
+        std::iter::from_fn(move || match self.csv.read_record(&mut row) {
+            Ok(false) => None,
+            Ok(true) => {
+                let r = row
+                    .deserialize::<Record>(Some(&header))
+                    .map_err(|e| row_error(e, &row, &header));
+                let a = if axes {
+                    row.deserialize::<AxisRecord>(Some(&header))
+                        .map(Some)
+                        .map_err(|e| row_error(e, &row, &header))
+                } else {
+                    Ok(None)
+                };
+                Some(r.and_then(|r| a.map(|a| (r, a))))
             }
             Err(e) => Some(Err(error(e, &self.columns))),
         })

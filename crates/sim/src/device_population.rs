@@ -252,6 +252,13 @@ fn resolution(counts: u32, linear: bool) -> f64 {
     }
 }
 
+/// Which of member `m`'s brakes are linear (the description's model says:
+/// `DeviceKinematics::linear_brakes`).
+fn linear<const M: usize>(m: &DeviceMember) -> [bool; M] {
+    let l = m.file.kinematics.linear_brakes();
+    core::array::from_fn(|i| l.get(i).copied().unwrap_or(false))
+}
+
 fn specs<const M: usize>(m: &DeviceMember, linear: [bool; M]) -> [BrakeSpec; M] {
     core::array::from_fn(|i| {
         let b = m.file.brake.get(i);
@@ -481,7 +488,7 @@ fn with_sim<V: SimVisitor>(m: &DeviceMember, duration_s: f64, v: V) -> V::Out {
                 rotor_inertia: rotor(0),
                 ratio: ratio(0),
             };
-            let brakes = specs(m, [false]);
+            let brakes = specs(m, linear(m));
             if m.class == DeviceClass::KnobStop {
                 // the stop 0.1 rad ahead of the knob
                 let stop = 0.1;
@@ -547,7 +554,7 @@ fn with_sim<V: SimVisitor>(m: &DeviceMember, duration_s: f64, v: V) -> V::Out {
                 body: &body,
                 mechanism: &kin,
                 env,
-                brakes: specs(m, [true]),
+                brakes: specs(m, linear(m)),
                 hand: m.hand,
                 reference: approach(wall, wall, 1.0),
                 q0: [0.0],
@@ -609,7 +616,7 @@ fn with_sim<V: SimVisitor>(m: &DeviceMember, duration_s: f64, v: V) -> V::Out {
                 body: &body,
                 mechanism: &kin,
                 env,
-                brakes: specs(m, [false; 4]),
+                brakes: specs(m, linear(m)),
                 hand: m.hand,
                 reference: Reference::<2> {
                     point: [x0, yw],
@@ -727,7 +734,7 @@ fn spatial_with<B: Body<3> + Clone + Send + 'static, V: SimVisitor>(
         body,
         mechanism: &kin,
         env,
-        brakes: specs(m, [false, false, true]),
+        brakes: specs(m, linear(m)),
         hand: m.hand,
         reference: Reference::<3> {
             point: p,

@@ -106,7 +106,7 @@ impl<S: Shape> Device<S> for PlantDevice<S> {
         }
         let q = self.angles();
         let qdot = match self.prev_q {
-            Some(p) => (q - p) / PERIOD_S as Real,
+            Some(p) => S::Joint::from_fn(|i| (q.get(i) - p.get(i)) / PERIOD_S as Real),
             None => S::Joint::ZERO,
         };
         self.prev_q = Some(q);

@@ -184,6 +184,18 @@ impl DeviceKinematics {
         }
     }
 
+    /// Which of the model's brakes are linear (a slider's brake, its encoder counting per
+    /// m, its `torque_limit` in N): the linear device's only brake, the spatial arm's
+    /// third; every other brake is rotary. One entry per brake ([`Self::brakes`]).
+    pub fn linear_brakes(&self) -> Vec<bool> {
+        match self {
+            DeviceKinematics::Rotary(_) => vec![false],
+            DeviceKinematics::Linear(_) => vec![true],
+            DeviceKinematics::Spatial(_) => vec![false, false, true],
+            DeviceKinematics::Redundant(_) => vec![false; 4],
+        }
+    }
+
     /// The number of brakes m the model has.
     pub fn brakes(&self) -> usize {
         match self {

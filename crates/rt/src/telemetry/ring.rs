@@ -209,11 +209,15 @@ pub fn check_capacity<S: Shape>(capacity: usize) -> Result<(), CapacityError> {
     Ok(())
 }
 
+/// A telemetry channel: the real-time producer, the logger's consumer, the shared drop
+/// counter.
+pub type Channel<S> = (TelemetryTx<S>, Consumer<Sample<S>>, Arc<AtomicU64>);
+
 /// [`channel`] after [`check_capacity`]: `loop.log_buffer` too large for the machine is
 /// an error, not an abort.
 pub fn try_channel<S: Shape>(
     capacity: usize,
-) -> Result<(TelemetryTx<S>, Consumer<Sample<S>>, Arc<AtomicU64>), CapacityError> {
+) -> Result<Channel<S>, CapacityError> {
     check_capacity::<S>(capacity.max(1))?;
     Ok(channel(capacity))
 }
@@ -221,7 +225,7 @@ pub fn try_channel<S: Shape>(
 /// A ring buffer of `capacity` samples (allocated here, once): the real-time producer
 /// and the logger's consumer. Aborts if the allocation fails; [`try_channel`] checks
 /// first.
-pub fn channel<S: Shape>(capacity: usize) -> (TelemetryTx<S>, Consumer<Sample<S>>, Arc<AtomicU64>) {
+pub fn channel<S: Shape>(capacity: usize) -> Channel<S> {
     let (mut producer, mut consumer) = RingBuffer::new(capacity.max(1));
     // Touch every slot once now, so that the loop never takes a page fault on the
     // buffer (with or without mlockall).
