@@ -9,12 +9,15 @@
 //!   device's `read`/`write`;
 //! - [`run_loop`]: `hapbrake-rt`'s `run_loop` with the simulated device, the real ring
 //!   buffer and the histograms, on the mock clock and on the real one;
+//! - [`serial`]: `SerialDevice<S>`'s `read`/`write` for the planar, knob, spatial and
+//!   four-brake shapes against a board thread over a pty;
 //! - [`ve`]: the same loop with a VE's inbox (`hapbrake run --ve`) while a client floods
 //!   the socket.
 
 mod controller;
 mod counting_alloc;
 mod run_loop;
+mod serial;
 mod ve;
 
 #[path = "../../firmware/src/scenario.rs"]
