@@ -8,6 +8,11 @@
 //!   run ends with an error of the right kind, and the release reaches the wire.
 //! - `round_trip_latency_at_1khz`: command → feedback latency over the pty at 1 kHz
 //!   (2 s; `HAPBRAKE_SOAK=1` for 10 s), printed; p99 asserted loosely (debug builds, CI).
+//! - `every_shape_drives_its_described_device`: `SerialDevice<Knob>`, `<Spatial>`,
+//!   `<Planar4>` against `hapbrake emulate --device`'s board of the knob, the spatial arm
+//!   and PTER (configs/*.toml: sim's plant of the described device behind hw's board
+//!   session): the info is the file's, braked at the limits every shaft stands, released
+//!   the hand turns them.
 
 use crate::hil::{assert_detected, drive_until_error, paper_controller};
 use hapbrake_core::{BrakeCommand, Device, DeviceError, ErrorKind, Sensors, Vec2};
@@ -434,4 +439,96 @@ fn round_trip_latency_at_1khz() {
     );
     // Loose bounds (debug build, shared CI machine); the report quotes release numbers.
     assert!(p50 < 1000, "p50 {p50} µs");
+}
+
+/// `SerialDevice<S>` against the emulated described device `file` (configs/) of
+/// `S::BRAKES` brakes: the HelloAck's counts and limits are the file's, the hand torques
+/// come every tick; 0.5 s braked at every brake's limit holds every shaft within one
+/// count (after the brakes' lag), 0.5 s released lets the hand turn them.
+fn drive_described<S: hapbrake_core::shape::Shape>(file: &str) {
+    use hapbrake_core::vector::Vector;
+    use std::sync::atomic::AtomicBool;
+    use std::sync::Arc;
+    let path = format!("{}/configs/{file}", env!("CARGO_MANIFEST_DIR"));
+    let desc = hapbrake_config::load_device(std::path::Path::new(&path)).unwrap();
+    assert_eq!(desc.brake.len(), S::BRAKES, "{file}");
+    let stop = Arc::new(AtomicBool::new(false));
+    let (tx, rx) = std::sync::mpsc::channel();
+    let (s, p) = (stop.clone(), path.clone());
+    let emu = std::thread::spawn(move || {
+        let desc = hapbrake_config::load_device(std::path::Path::new(&p)).unwrap();
+        let opts = EmulatorOptions {
+            protocol: Protocol::Serial,
+            ..EmulatorOptions::default()
+        };
+        let mut board =
+            hapbrake_emu::DeviceBoard::new(&desc, &opts.device.board, opts.period_s).unwrap();
+        hapbrake_emu::serve_board_on(&hapbrake_emu::Endpoint::Pty, &opts, &mut board, &s, |p| {
+            tx.send(p.to_string()).unwrap()
+        })
+    });
+    let pty = rx.recv_timeout(Duration::from_secs(10)).unwrap();
+    let mut dev = SerialDevice::<S>::open(&pty, relaxed()).unwrap();
+    let info = dev.configure().unwrap();
+    assert_eq!(usize::from(info.brakes), S::BRAKES, "{file}");
+    let cpu: Vec<u32> = desc.brake.iter().map(|b| b.counts_per_unit).collect();
+    assert_eq!(info.counts(), &cpu[..], "{file}");
+    for (l, b) in info.limits().iter().zip(&desc.brake) {
+        assert!(
+            (f64::from(*l) - b.torque_limit).abs() < 1e-3,
+            "{file}: {l} vs {}",
+            b.torque_limit
+        );
+    }
+    assert!(
+        info.sensors.hand_torque && !info.sensors.hand_force,
+        "{file}"
+    );
+    dev.activate().unwrap();
+    let limit = S::Joint::from_fn(|i| info.limits().get(i).copied().unwrap_or(0.0));
+    let mut q = Vec::with_capacity(1000);
+    for k in 0..1000 {
+        let s = dev.read().unwrap();
+        assert!(s.hand_torque.is_some(), "{file}: tick {k}");
+        q.push(s.q);
+        let t = if k < 500 { limit } else { S::Joint::ZERO };
+        dev.write(&BrakeCommand::new(t)).unwrap();
+    }
+    dev.deactivate().unwrap();
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    emu.join().unwrap().unwrap();
+    let count = |i: usize| std::f32::consts::TAU / cpu[i] as f32;
+    for i in 0..S::BRAKES {
+        let (lo, hi) = q[100..500]
+            .iter()
+            .fold((f32::MAX, f32::MIN), |(lo, hi), v| {
+                (lo.min(v.get(i)), hi.max(v.get(i)))
+            });
+        assert!(
+            hi - lo <= 1.01 * count(i),
+            "{file}: brake {i} moved while braked: {lo} … {hi} rad"
+        );
+    }
+    let moved = (0..S::BRAKES)
+        .map(|i| (q[999].get(i) - q[499].get(i)).abs() / count(i))
+        .fold(0.0f32, f32::max);
+    assert!(
+        moved >= 10.0,
+        "{file}: released, moved {moved} counts: {:?} → {:?}",
+        q[499],
+        q[999]
+    );
+    println!(
+        "{file}: {} brake(s), released the shafts moved up to {moved:.0} counts",
+        S::BRAKES
+    );
+}
+
+#[test]
+fn every_shape_drives_its_described_device() {
+    use hapbrake_core::shape::{Knob, Planar4, Spatial};
+    let _one = one_at_a_time();
+    drive_described::<Knob>("knob.toml");
+    drive_described::<Spatial>("spatial.toml");
+    drive_described::<Planar4>("pter.toml");
 }
