@@ -8,8 +8,9 @@
 //! not taken for a late board and a timeout names its cause) for exactly that feedback,
 //! discarding stale ones, re-sending the command under a new seq up to
 //! [`SerialConfig::retries`] times. Encoder counts become radians with the board's
-//! counts per revolution, velocity is the count difference over the board-timestamp
-//! difference.
+//! counts per revolution (a linear brake's: metres with its counts per metre,
+//! [`SerialDevice::set_linear_brakes`]), velocity is the count difference over the
+//! board-timestamp difference.
 //!
 //! USB-serial adapters buffer input for their *latency timer* (16 ms by default on
 //! Linux), which makes a 1 kHz loop impossible; [`latency_timer_diagnostic`] reads it from
@@ -399,6 +400,8 @@ pub struct SerialDevice<S: Shape = Planar> {
     /// Values per per-brake field on the wire: the board's count (2.0), two (1.0);
     /// `S::BRAKES` before the handshake.
     slots: u8,
+    /// Brake `i` is linear (counts per metre): [`SerialDevice::set_linear_brakes`].
+    linear: [bool; MAX_BRAKES],
     active: bool,
     prev: Option<(u32, PerBrake<i32>)>,
     qdot: S::Joint,
@@ -488,6 +491,7 @@ impl<S: Shape> SerialDevice<S> {
             last_cmd: release_command(slots),
             info: None,
             slots,
+            linear: [false; MAX_BRAKES],
             active: false,
             prev: None,
             qdot: S::Joint::ZERO,
@@ -511,6 +515,17 @@ impl<S: Shape> SerialDevice<S> {
     /// Human-readable warnings about the link (the latency timer), for the CLI to print.
     pub fn diagnostics(&self) -> &[String] {
         &self.diagnostics
+    }
+
+    /// Mark the linear brakes (a slider's brake read by a linear scale, its HelloAck
+    /// `counts_per_rev` then counts **per metre**): brake `i`'s [`Sensors::q`] and
+    /// [`Sensors::qdot`] are then m and m/s (a count is 1/cpr m) instead of rad and rad/s
+    /// (2π/cpr). The HelloAck names no brake kind; the device's description does (the
+    /// spatial arm's third brake, the linear device's only one: docs/devices.md).
+    /// `linear[i]` is brake `i`'s; brakes past the slice, and every brake by default,
+    /// are rotary.
+    pub fn set_linear_brakes(&mut self, linear: &[bool]) {
+        self.linear = std::array::from_fn(|i| linear.get(i).copied().unwrap_or(false));
     }
 
     /// Counters since the port was opened.
@@ -709,9 +724,14 @@ impl<S: Shape> SerialDevice<S> {
         let info = self
             .info
             .ok_or(SerialError::Lifecycle("read() before configure()"))?;
+        let linear = self.linear;
         let scale = |i: usize| {
             let cpr = info.counts_per_rev.get(i).copied().unwrap_or(1).max(1);
-            std::f64::consts::TAU / f64::from(cpr)
+            if linear.get(i).copied().unwrap_or(false) {
+                1.0 / f64::from(cpr)
+            } else {
+                std::f64::consts::TAU / f64::from(cpr)
+            }
         };
         // the feedback was decoded for the board's slots, which configure() checked hold
         // the shape's brakes

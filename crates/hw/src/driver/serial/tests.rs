@@ -851,3 +851,39 @@ fn a_protocol_1_0_board_of_one_brake_is_driven_as_a_knob() {
     assert!(seen.iter().all(|c| c.torque_mnm.len() == 2));
     assert!(seen.iter().any(|c| c.enable() && c.torque_mnm == [500, 0]));
 }
+
+/// A linear brake (the spatial arm's slider: counts per metre) reads in m and m/s once
+/// marked; the rotary brakes keep 2π per revolution.
+#[test]
+fn a_linear_brake_reads_in_metres() {
+    use hapbrake_core::shape::Spatial;
+    use hapbrake_core::Vec3;
+    let cpr = [4096, 4096, 200_000];
+    let info = ack_of(&cpr, &[500, 500, 500], FEATURE_TORQUE);
+    let run = |linear: &[bool]| {
+        let (master, slave) = pair();
+        let stop = Arc::new(AtomicBool::new(false));
+        let h = spawn_board(master, info, 0, stop.clone());
+        let mut dev = SerialDevice::<Spatial>::from_port(slave, test_cfg(50));
+        dev.set_linear_brakes(linear);
+        dev.configure().unwrap();
+        dev.activate().unwrap();
+        let mut s = dev.read().unwrap();
+        for _ in 0..5 {
+            dev.write(&BrakeCommand::new(Vec3::ZERO)).unwrap();
+            s = dev.read().unwrap();
+        }
+        dev.deactivate().unwrap();
+        stop.store(true, Ordering::Relaxed);
+        h.join().unwrap();
+        s
+    };
+    let rotary = run(&[]);
+    let linear = run(&[false, false, true]);
+    // the slider's 20 counts per ms on 200 000 counts per m: 0.1 m/s
+    assert!((linear.qdot.z - 0.1).abs() < 1e-6, "{:?}", linear.qdot);
+    assert!((rotary.qdot.z - 0.1 * std::f32::consts::TAU).abs() < 1e-5);
+    assert_eq!(linear.qdot.x, rotary.qdot.x);
+    assert_eq!(linear.qdot.y, rotary.qdot.y);
+    assert!((linear.q.z * std::f32::consts::TAU - rotary.q.z).abs() < 1e-6);
+}
