@@ -1,7 +1,8 @@
 //! A protocol-level test client for a brake board of any brake count (1 … 8), on hapbrake-hw's
 //! codec (`wire::board`) over a serial port or pty: what `.ci/board.sh` runs against the
 //! QEMU firmware built for 1 and 3 brakes, whose count the planar host's 1 kHz loop
-//! (`SerialDevice`, two brakes) refuses.
+//! (`SerialDevice`, two brakes) refuses (`SerialDevice::<Knob>` / `::<Spatial>` drive
+//! them as devices).
 //!
 //! ```text
 //! cargo run -p hapbrake-hw --example board_client -- /dev/pts/N --brakes 3 [--seconds 1]

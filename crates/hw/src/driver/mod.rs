@@ -1,7 +1,8 @@
 //! The driver layer (`std`): the host's side — ports and buses, and the devices built on
 //! them that implement [`hapbrake_core::Device`] (smoltcp's `phy` and `iface` for a host).
 //!
-//! - [`serial`]: [`serial::SerialDevice`], the board protocol over a serial port, with
+//! - [`serial`]: [`serial::SerialDevice`], the board protocol over a serial port (a
+//!   `Device<S>` of any shape `S`, the board's brake count `S::BRAKES`), with
 //!   its settings [`serial::SerialConfig`] (a configuration's `[serial]`, whose schema is
 //!   hapbrake-config's);
 //! - [`can`]: the [`can::CanBus`] trait, [`can::slcan::SlcanBus`] and SocketCAN;
