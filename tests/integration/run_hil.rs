@@ -60,6 +60,7 @@ fn run(backend: Backend, duration: f64, log: &Path) -> RunResult {
         force: false,
         live: Default::default(),
         ve: None,
+        device: None,
     };
     execute(&args).expect("run")
 }
