@@ -854,6 +854,18 @@ impl Behind {
     }
 }
 
+/// A Command's `slots` torques (mN·m) of the per-brake `torque` (N·m): brake `i`'s in
+/// slot `i`, converted and clamped with brake `i`'s limit (`limits_mnm`, the HelloAck's);
+/// slots past the vector's brakes (a 1.0 board of one brake) are 0.
+fn command_torques<J: Vector>(torque: J, limits_mnm: &PerBrake<u16>, slots: u8) -> PerBrake<i16> {
+    let mut out = PerBrake::splat(0, usize::from(slots)).unwrap_or_default();
+    for (i, slot) in out.iter_mut().enumerate().take(J::DIM) {
+        let limit = limits_mnm.get(i).copied().unwrap_or(0);
+        *slot = torque_to_mnm(torque.get(i), limit);
+    }
+    out
+}
+
 fn torque_to_mnm(t: f32, limit_mnm: u16) -> i16 {
     if !t.is_finite() {
         return 0;
@@ -1009,12 +1021,7 @@ impl<S: Shape> Device<S> for SerialDevice<S> {
         let mut cmd = release_command(self.slots);
         if enable {
             cmd.flags = CMD_ENABLE;
-            // brake i's torque in slot i; a 1.0 board's unused slot stays 0
-            let t = command.torque;
-            for (i, slot) in cmd.torque_mnm.iter_mut().enumerate().take(S::BRAKES) {
-                let limit = info.torque_limit_mnm.get(i).copied().unwrap_or(0);
-                *slot = torque_to_mnm(t.get(i), limit);
-            }
+            cmd.torque_mnm = command_torques(command.torque, &info.torque_limit_mnm, self.slots);
         }
         self.send_command(cmd)?;
         Ok(())

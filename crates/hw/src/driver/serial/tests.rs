@@ -887,3 +887,45 @@ fn a_linear_brake_reads_in_metres() {
     assert_eq!(linear.qdot.y, rotary.qdot.y);
     assert!((linear.q.z * std::f32::consts::TAU - rotary.q.z).abs() < 1e-6);
 }
+
+mod encoding {
+    use super::*;
+    use hapbrake_core::{Vec3, Vec4};
+    use proptest::prelude::*;
+
+    fn torque() -> impl Strategy<Value = f32> {
+        prop_oneof![
+            -40.0f32..40.0,
+            Just(f32::NAN),
+            Just(f32::INFINITY),
+            Just(-f32::INFINITY),
+            any::<f32>(),
+        ]
+    }
+
+    proptest! {
+        /// The planar Command's torques are the formula of the planar driver before it was
+        /// generic (`[torque_to_mnm(τ.x, limit₀), torque_to_mnm(τ.y, limit₁)]`), for any
+        /// torque and limit: the same bytes on the wire.
+        #[test]
+        fn the_planar_command_is_the_planar_formula(x in torque(), y in torque(), l0: u16, l1: u16) {
+            let limits = PerBrake::from([l0, l1]);
+            let got = command_torques(Vec2::new(x, y), &limits, 2);
+            prop_assert_eq!(got, [torque_to_mnm(x, l0), torque_to_mnm(y, l1)]);
+        }
+
+        /// Every shape's brake i goes to slot i with brake i's limit; a two-slot (1.0)
+        /// board of one brake gets 0 in its second slot.
+        #[test]
+        fn each_brake_has_its_slot_and_its_limit(t in proptest::array::uniform4(torque()), l in proptest::array::uniform4(any::<u16>())) {
+            let one = command_torques(t[0], &PerBrake::from([l[0]]), 1);
+            prop_assert_eq!(one, [torque_to_mnm(t[0], l[0])]);
+            let v1 = command_torques(t[0], &PerBrake::from([l[0], 7]), 2);
+            prop_assert_eq!(v1, [torque_to_mnm(t[0], l[0]), 0]);
+            let three = command_torques(Vec3::new(t[0], t[1], t[2]), &PerBrake::from([l[0], l[1], l[2]]), 3);
+            prop_assert_eq!(three, [0, 1, 2].map(|i| torque_to_mnm(t[i], l[i])));
+            let four = command_torques(Vec4::from_array(t), &PerBrake::from(l), 4);
+            prop_assert_eq!(four, [0, 1, 2, 3].map(|i| torque_to_mnm(t[i], l[i])));
+        }
+    }
+}
