@@ -8,8 +8,9 @@
 //! not taken for a late board and a timeout names its cause) for exactly that feedback,
 //! discarding stale ones, re-sending the command under a new seq up to
 //! [`SerialConfig::retries`] times. Encoder counts become radians with the board's
-//! counts per revolution, velocity is the count difference over the board-timestamp
-//! difference.
+//! counts per revolution (a linear brake's: metres with its counts per metre,
+//! [`SerialDevice::set_linear_brakes`]), velocity is the count difference over the
+//! board-timestamp difference.
 //!
 //! USB-serial adapters buffer input for their *latency timer* (16 ms by default on
 //! Linux), which makes a 1 kHz loop impossible; [`latency_timer_diagnostic`] reads it from
@@ -399,6 +400,8 @@ pub struct SerialDevice<S: Shape = Planar> {
     /// Values per per-brake field on the wire: the board's count (2.0), two (1.0);
     /// `S::BRAKES` before the handshake.
     slots: u8,
+    /// Brake `i` is linear (counts per metre): [`SerialDevice::set_linear_brakes`].
+    linear: [bool; MAX_BRAKES],
     active: bool,
     prev: Option<(u32, PerBrake<i32>)>,
     qdot: S::Joint,
@@ -488,6 +491,7 @@ impl<S: Shape> SerialDevice<S> {
             last_cmd: release_command(slots),
             info: None,
             slots,
+            linear: [false; MAX_BRAKES],
             active: false,
             prev: None,
             qdot: S::Joint::ZERO,
@@ -511,6 +515,17 @@ impl<S: Shape> SerialDevice<S> {
     /// Human-readable warnings about the link (the latency timer), for the CLI to print.
     pub fn diagnostics(&self) -> &[String] {
         &self.diagnostics
+    }
+
+    /// Mark the linear brakes (a slider's brake read by a linear scale, its HelloAck
+    /// `counts_per_rev` then counts **per metre**): brake `i`'s [`Sensors::q`] and
+    /// [`Sensors::qdot`] are then m and m/s (a count is 1/cpr m) instead of rad and rad/s
+    /// (2π/cpr). The HelloAck names no brake kind; the device's description does (the
+    /// spatial arm's third brake, the linear device's only one: docs/devices.md).
+    /// `linear[i]` is brake `i`'s; brakes past the slice, and every brake by default,
+    /// are rotary.
+    pub fn set_linear_brakes(&mut self, linear: &[bool]) {
+        self.linear = std::array::from_fn(|i| linear.get(i).copied().unwrap_or(false));
     }
 
     /// Counters since the port was opened.
@@ -709,9 +724,14 @@ impl<S: Shape> SerialDevice<S> {
         let info = self
             .info
             .ok_or(SerialError::Lifecycle("read() before configure()"))?;
+        let linear = self.linear;
         let scale = |i: usize| {
             let cpr = info.counts_per_rev.get(i).copied().unwrap_or(1).max(1);
-            std::f64::consts::TAU / f64::from(cpr)
+            if linear.get(i).copied().unwrap_or(false) {
+                1.0 / f64::from(cpr)
+            } else {
+                std::f64::consts::TAU / f64::from(cpr)
+            }
         };
         // the feedback was decoded for the board's slots, which configure() checked hold
         // the shape's brakes
@@ -832,6 +852,18 @@ impl Behind {
             }
         })
     }
+}
+
+/// A Command's `slots` torques (mN·m) of the per-brake `torque` (N·m): brake `i`'s in
+/// slot `i`, converted and clamped with brake `i`'s limit (`limits_mnm`, the HelloAck's);
+/// slots past the vector's brakes (a 1.0 board of one brake) are 0.
+fn command_torques<J: Vector>(torque: J, limits_mnm: &PerBrake<u16>, slots: u8) -> PerBrake<i16> {
+    let mut out = PerBrake::splat(0, usize::from(slots)).unwrap_or_default();
+    for (i, slot) in out.iter_mut().enumerate().take(J::DIM) {
+        let limit = limits_mnm.get(i).copied().unwrap_or(0);
+        *slot = torque_to_mnm(torque.get(i), limit);
+    }
+    out
 }
 
 fn torque_to_mnm(t: f32, limit_mnm: u16) -> i16 {
@@ -989,12 +1021,7 @@ impl<S: Shape> Device<S> for SerialDevice<S> {
         let mut cmd = release_command(self.slots);
         if enable {
             cmd.flags = CMD_ENABLE;
-            // brake i's torque in slot i; a 1.0 board's unused slot stays 0
-            let t = command.torque;
-            for (i, slot) in cmd.torque_mnm.iter_mut().enumerate().take(S::BRAKES) {
-                let limit = info.torque_limit_mnm.get(i).copied().unwrap_or(0);
-                *slot = torque_to_mnm(t.get(i), limit);
-            }
+            cmd.torque_mnm = command_torques(command.torque, &info.torque_limit_mnm, self.slots);
         }
         self.send_command(cmd)?;
         Ok(())
