@@ -156,6 +156,7 @@ impl RigVisitor for DriveRig<'_> {
                     eprintln!("hapbrake: warning: serial:{port}: {d}");
                 }
                 dev.set_interrupt(Some(self.waits.clone()));
+                dev.set_linear_brakes(&self.file.kinematics.linear_brakes());
                 let waits = Some(self.waits.clone());
                 drive(
                     &mut dev,

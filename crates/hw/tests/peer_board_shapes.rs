@@ -219,7 +219,7 @@ fn an_independent_board_of_another_count_or_a_force_sensor_is_refused() {
     assert_eq!(e.kind(), ErrorKind::Mismatch);
     assert!(
         e.to_string().starts_with(
-            "the board has 3 brake(s) (its HelloAck, protocol 2.0), the configuration 1"
+            "the board has 3 brake(s) (its HelloAck, protocol 2.0), the host drives 1"
         ),
         "{e}"
     );

@@ -49,7 +49,8 @@ pub fn read_log<'py>(py: Python<'py>, path: std::path::PathBuf) -> PyResult<Boun
 /// controller's values, `float64` for the torques written and the hand force.
 fn axis_columns(py: Python<'_>, out: &Bound<'_, PyDict>, a: &[AxisRecord]) -> PyResult<()> {
     use numpy::PyArray1;
-    let f32s: [(&str, fn(&AxisRecord) -> f32); 14] = [
+    type Of<T> = (&'static str, fn(&AxisRecord) -> T);
+    let f32s: [Of<f32>; 14] = [
         ("z", |r| r.z),
         ("vz", |r| r.vz),
         ("fve_z", |r| r.fve_z),
@@ -66,12 +67,21 @@ fn axis_columns(py: Python<'_>, out: &Bound<'_, PyDict>, a: &[AxisRecord]) -> Py
         ("tau_cmd4", |r| r.tau_cmd4),
     ];
     for (name, f) in f32s {
-        out.set_item(name, PyArray1::from_vec(py, a.iter().map(f).collect::<Vec<f32>>()))?;
+        out.set_item(
+            name,
+            PyArray1::from_vec(py, a.iter().map(f).collect::<Vec<f32>>()),
+        )?;
     }
-    let f64s: [(&str, fn(&AxisRecord) -> f64); 3] =
-        [("fh_z", |r| r.fh_z), ("tau3", |r| r.tau3), ("tau4", |r| r.tau4)];
+    let f64s: [Of<f64>; 3] = [
+        ("fh_z", |r| r.fh_z),
+        ("tau3", |r| r.tau3),
+        ("tau4", |r| r.tau4),
+    ];
     for (name, f) in f64s {
-        out.set_item(name, PyArray1::from_vec(py, a.iter().map(f).collect::<Vec<f64>>()))?;
+        out.set_item(
+            name,
+            PyArray1::from_vec(py, a.iter().map(f).collect::<Vec<f64>>()),
+        )?;
     }
     Ok(())
 }

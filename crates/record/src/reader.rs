@@ -3,8 +3,8 @@
 
 use std::io::{self, Read};
 
-use crate::record::Record;
 use crate::axes::{AxisRecord, AXIS_COLUMNS};
+use crate::record::Record;
 use crate::scene::{SceneRecord, SCENE_COLUMNS};
 
 /// Why a log could not be read: one line naming what is wrong.

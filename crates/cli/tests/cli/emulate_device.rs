@@ -176,7 +176,7 @@ fn run_refuses_a_board_of_another_count() {
         o.expect(2, "incompatible_device");
         assert!(
             o.error_line().contains(&format!(
-                "the device does not match the configuration: the board has {m} brake(s) (its HelloAck, protocol 2.0), the configuration 2"
+                "the device does not match the configuration: the board has {m} brake(s) (its HelloAck, protocol 2.0), the host drives 2"
             )),
             "{file}: {}",
             o.error_line()

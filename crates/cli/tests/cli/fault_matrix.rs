@@ -706,7 +706,7 @@ fn a_board_of_another_brake_count_is_refused_naming_the_key() {
     assert_eq!(
         o.error_line(),
         format!(
-            "{}: the device does not match the configuration: the board has 3 brake(s) (its HelloAck, protocol 2.0), the configuration 2 (`brakes`: [brakes] torque_limit and gain have one entry per brake; the run loop drives 2): connect the 2-brake board the configuration describes, or build the board's firmware for 2 brakes (HAPBRAKE_BRAKES=2, docs/board.md)",
+            "{}: the device does not match the configuration: the board has 3 brake(s) (its HelloAck, protocol 2.0), the host drives 2 (`brakes`: one per entry of the configuration's [brakes] torque_limit and gain, or per [[brake]] table of a --device description): connect the 2-brake board, build the board's firmware for 2 brakes (HAPBRAKE_BRAKES=2, docs/board.md), or describe the board's device and run it with --device FILE (docs/devices.md)",
             emu.backend()
         )
     );

@@ -215,9 +215,7 @@ pub type Channel<S> = (TelemetryTx<S>, Consumer<Sample<S>>, Arc<AtomicU64>);
 
 /// [`channel`] after [`check_capacity`]: `loop.log_buffer` too large for the machine is
 /// an error, not an abort.
-pub fn try_channel<S: Shape>(
-    capacity: usize,
-) -> Result<Channel<S>, CapacityError> {
+pub fn try_channel<S: Shape>(capacity: usize) -> Result<Channel<S>, CapacityError> {
     check_capacity::<S>(capacity.max(1))?;
     Ok(channel(capacity))
 }

@@ -183,7 +183,7 @@ pub enum SerialError {
     /// The board has another number of brakes than the device's shape (`S::BRAKES` of a
     /// `SerialDevice<S>`; [`HOST_BRAKES`] for the planar one).
     #[error(
-        "the board has {board} brake(s) (its HelloAck, protocol {}), the configuration {host} (`brakes`: [brakes] torque_limit and gain have one entry per brake; the run loop drives {host}): connect the {host}-brake board the configuration describes, or build the board's firmware for {host} brakes (HAPBRAKE_BRAKES={host}, docs/board.md)",
+        "the board has {board} brake(s) (its HelloAck, protocol {}), the host drives {host} (`brakes`: one per entry of the configuration's [brakes] torque_limit and gain, or per [[brake]] table of a --device description): connect the {host}-brake board, build the board's firmware for {host} brakes (HAPBRAKE_BRAKES={host}, docs/board.md), or describe the board's device and run it with --device FILE (docs/devices.md)",
         version_text(*.version)
     )]
     BrakeCount {

@@ -220,7 +220,7 @@ fn a_board_of_another_brake_count_is_a_mismatch_naming_the_key() {
         assert_eq!(e.kind(), ErrorKind::Mismatch);
         assert_eq!(
             e.to_string(),
-            format!("the board has {board} brake(s) (its HelloAck, protocol {version}), the configuration 2 (`brakes`: [brakes] torque_limit and gain have one entry per brake; the run loop drives 2): connect the 2-brake board the configuration describes, or build the board's firmware for 2 brakes (HAPBRAKE_BRAKES=2, docs/board.md)")
+            format!("the board has {board} brake(s) (its HelloAck, protocol {version}), the host drives 2 (`brakes`: one per entry of the configuration's [brakes] torque_limit and gain, or per [[brake]] table of a --device description): connect the 2-brake board, build the board's firmware for 2 brakes (HAPBRAKE_BRAKES=2, docs/board.md), or describe the board's device and run it with --device FILE (docs/devices.md)")
         );
         assert!(dev.activate().is_err(), "not configured");
         stop.store(true, Ordering::Relaxed);
@@ -792,7 +792,7 @@ fn a_shape_refuses_another_count_and_a_force_sensor_of_other_dims() {
         e
     }
     let count = |board: u8, version: &str, host: u8| {
-        format!("the board has {board} brake(s) (its HelloAck, protocol {version}), the configuration {host} (`brakes`: [brakes] torque_limit and gain have one entry per brake; the run loop drives {host}): connect the {host}-brake board the configuration describes, or build the board's firmware for {host} brakes (HAPBRAKE_BRAKES={host}, docs/board.md)")
+        format!("the board has {board} brake(s) (its HelloAck, protocol {version}), the host drives {host} (`brakes`: one per entry of the configuration's [brakes] torque_limit and gain, or per [[brake]] table of a --device description): connect the {host}-brake board, build the board's firmware for {host} brakes (HAPBRAKE_BRAKES={host}, docs/board.md), or describe the board's device and run it with --device FILE (docs/devices.md)")
     };
     for (e, board, version, host) in [
         (configure::<Knob>(ack_n(2)), 2, "2.0", 1),
