@@ -78,10 +78,17 @@ pub fn execute(
         ));
     }
     let kind = setup.controller.kind;
+    // the simulated plant's hand follows a scenario as long as the run (its retreat in
+    // the last 0.5 s, as `evaluate --device`'s); a board's plant is not this one
+    let duration = match args.backend {
+        Backend::Sim => args.duration.unwrap_or(SIM_DURATION_S),
+        _ => f64::INFINITY,
+    };
     rig(
         file,
         kind,
         setup.ve_rate_hz(),
+        duration,
         DriveRig {
             args,
             setup,

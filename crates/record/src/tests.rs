@@ -320,7 +320,8 @@ proptest! {
     }
 }
 
-/// docs/log.md lists every column, in order, then a scene's columns, and nothing else:
+/// docs/log.md lists every column, in order, then a scene's columns, then the axis
+/// columns of other devices, and nothing else:
 /// the user's reference cannot drift from the structs.
 #[test]
 fn docs_log_md_lists_the_columns() {
@@ -334,6 +335,7 @@ fn docs_log_md_lists_the_columns() {
     let columns: Vec<&str> = COLUMNS
         .iter()
         .chain(SCENE_COLUMNS.iter())
+        .chain(crate::AXIS_COLUMNS.iter())
         .copied()
         .collect();
     assert_eq!(documented, columns, "docs/log.md's tables");

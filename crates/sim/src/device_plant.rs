@@ -23,6 +23,9 @@ pub struct PlantReadings {
     pub counts: Vec<i64>,
     /// The hand torque on each brake shaft, N·m (N for a linear brake).
     pub hand_torque: Vec<f64>,
+    /// The hand's force at the handle in task space, task units (N; N·m for a knob), of
+    /// the last physics step.
+    pub hand_force: Vec<f64>,
     /// Plant time, s (one [`crate::device_sim::PERIOD_S`] per step).
     pub time_s: f64,
 }
@@ -104,6 +107,7 @@ where
                 .state
                 .hand_torque(&self.mechanism, &self.transmission)
                 .to_vec(),
+            hand_force: self.state.force.to_vec(),
             time_s: self.state.t,
         }
     }

@@ -427,11 +427,14 @@ pub fn plant(file: &DeviceFile) -> Result<Box<dyn LockstepPlant>, crate::SimErro
 }
 
 /// The [`Rig`] of the device `file` describes, for `kind` at `ve_rate_hz`: the centre
-/// member of its first class ([`plant`]'s), handed to `v`.
+/// member of its first class ([`plant`]'s), its plant's hand on the scenario of a run of
+/// `duration_s` (the last 0.5 s retreating, as [`run_member`]'s; `f64::INFINITY`: never,
+/// as [`plant`]'s), handed to `v`.
 pub fn rig<V: RigVisitor>(
     file: &DeviceFile,
     kind: ControllerKind,
     ve_rate_hz: f64,
+    duration_s: f64,
     v: V,
 ) -> V::Out {
     let Some(class) = DeviceClass::of(file).and_then(|c| c.first().copied()) else {
@@ -440,7 +443,7 @@ pub fn rig<V: RigVisitor>(
     let m = draw(class, file, 0, 0, false);
     with_sim(
         &m,
-        f64::INFINITY,
+        duration_s,
         TakeRig {
             kind,
             rate: ve_rate_hz,

@@ -4,12 +4,13 @@
 //! one period and steps the plant, the next `read` returns the encoders and the shaft
 //! torque sensors after that step (lock-step: the device's time is the loop's ticks).
 //!
-//! The plant's sensors are quantised encoders (floor of the shaft angle over its
-//! resolution) and a hand-torque sensor on each brake shaft; no handle force sensor, so
-//! the direct controller (which needs one) reports `MissingHandForce` here. The encoder
-//! velocity is the difference of two readings over the period, as hardware's. A plant
-//! step that fails (a singular mass matrix) is [`SimError::Diverged`]: the loop releases
-//! and stops.
+//! The sensors are those `hapbrake evaluate --device`'s closed loop gives its controller
+//! ([`crate::device_sim::DeviceSim::run`]), computed the same way, so that the loop's run
+//! of a member is that closed loop's, tick for tick: quantised encoders (floor of the
+//! shaft angle over its resolution), the velocity the difference of two readings over
+//! the period (in f64, then rounded), a hand-torque sensor on each brake shaft and the
+//! hand's force at the handle, the timestamp one period per tick. A plant step that fails
+//! (a singular mass matrix) is [`SimError::Diverged`]: the loop releases and stops.
 //!
 //! The plant's readings are `Vec`s ([`PlantReadings`]): one allocation per tick in the
 //! simulated device, never in the controller or the loop.
@@ -29,7 +30,8 @@ pub struct PlantDevice<S: Shape> {
     plant: Box<dyn LockstepPlant>,
     counts_per_unit: Vec<u32>,
     readings: PlantReadings,
-    prev_q: Option<S::Joint>,
+    prev_meas: Option<[f64; 4]>,
+    ticks: u64,
     active: bool,
     _shape: PhantomData<S>,
 }
@@ -51,18 +53,20 @@ impl<S: Shape> PlantDevice<S> {
             plant,
             counts_per_unit,
             readings,
-            prev_q: None,
+            prev_meas: None,
+            ticks: 0,
             active: false,
             _shape: PhantomData,
         })
     }
 
-    fn angles(&self) -> S::Joint {
+    /// The encoder readings, rad (m): counts × resolution.
+    fn measured(&self) -> [f64; 4] {
         let b = self.plant.brakes();
-        S::Joint::from_fn(|i| {
+        core::array::from_fn(|i| {
             let counts = self.readings.counts.get(i).copied().unwrap_or(0);
             let res = b.get(i).map_or(0.0, |b| b.resolution);
-            (counts as f64 * res) as Real
+            counts as f64 * res
         })
     }
 }
@@ -79,8 +83,8 @@ impl<S: Shape> core::fmt::Debug for PlantDevice<S> {
 impl<S: Shape> Device<S> for PlantDevice<S> {
     type Error = SimError;
 
-    /// The brakes' limits and encoder counts, no hand force sensor (the shaft torque
-    /// sensors are not declared: the torque is always there).
+    /// The brakes' limits and encoder counts (the hand sensors are not declared: they
+    /// are in every sample).
     fn configure(&mut self) -> Result<DeviceInfo, SimError> {
         let b = self.plant.brakes();
         let limits: Vec<Real> = b.iter().map(|b| b.limit as Real).collect();
@@ -96,7 +100,7 @@ impl<S: Shape> Device<S> for PlantDevice<S> {
 
     fn activate(&mut self) -> Result<(), SimError> {
         self.active = true;
-        self.prev_q = None;
+        self.prev_meas = None;
         Ok(())
     }
 
@@ -104,22 +108,23 @@ impl<S: Shape> Device<S> for PlantDevice<S> {
         if !self.active {
             return Err(SimError::NotActive);
         }
-        let q = self.angles();
-        let qdot = match self.prev_q {
-            Some(p) => S::Joint::from_fn(|i| (q.get(i) - p.get(i)) / PERIOD_S as Real),
-            None => S::Joint::ZERO,
+        let meas = self.measured();
+        let vel: [f64; 4] = match self.prev_meas {
+            Some(p) => core::array::from_fn(|i| (meas[i] - p[i]) / PERIOD_S),
+            None => [0.0; 4],
         };
-        self.prev_q = Some(q);
-        let ht = &self.readings.hand_torque;
-        Ok(Sensors {
-            timestamp_us: (self.readings.time_s * 1e6).round() as u64,
-            q,
-            qdot,
-            hand_torque: Some(S::Joint::from_fn(|i| {
-                ht.get(i).copied().unwrap_or(0.0) as Real
-            })),
-            hand_force: None,
-        })
+        self.prev_meas = Some(meas);
+        let at = |v: &[f64], i: usize| v.get(i).copied().unwrap_or(0.0) as Real;
+        let r = &self.readings;
+        let s = Sensors {
+            timestamp_us: self.ticks.saturating_mul(1000),
+            q: S::Joint::from_fn(|i| at(&meas, i)),
+            qdot: S::Joint::from_fn(|i| at(&vel, i)),
+            hand_torque: Some(S::Joint::from_fn(|i| at(&r.hand_torque, i))),
+            hand_force: Some(S::Task::from_fn(|i| at(&r.hand_force, i))),
+        };
+        self.ticks = self.ticks.saturating_add(1);
+        Ok(s)
     }
 
     fn write(&mut self, command: &BrakeCommand<S::Joint>) -> Result<(), SimError> {

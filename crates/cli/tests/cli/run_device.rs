@@ -38,7 +38,6 @@ fn device_cmd(
         "--no-rt",
         "--json",
     ])
-    .args(["--controller", "bounded"])
     .arg("--log")
     .arg(log)
     .args(extra)
@@ -82,7 +81,12 @@ fn every_shipped_device_runs_on_its_simulated_plant() {
         let dir = temp_dir("run-device");
         let log = dir.path().join("log.csv");
         let o = Bounded::spawn(
-            device_cmd(&path, "sim", &log, &["--lockstep"]),
+            device_cmd(
+                &path,
+                "sim",
+                &log,
+                &["--lockstep", "--controller", "bounded"],
+            ),
             "run-device",
         )
         .wait(Duration::from_secs(120));
@@ -180,7 +184,12 @@ fn a_described_device_runs_on_its_board() {
         let dir = temp_dir("run-device-board");
         let log = dir.path().join("log.csv");
         let o = Bounded::spawn(
-            device_cmd(&path, &format!("serial:{pty}"), &log, &["--duration", "2"]),
+            device_cmd(
+                &path,
+                &format!("serial:{pty}"),
+                &log,
+                &["--duration", "2", "--controller", "bounded"],
+            ),
             "run-device-board",
         )
         .wait(Duration::from_secs(60));
@@ -273,4 +282,52 @@ fn device_run_misuse_is_one_line_and_exit_2() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(err.contains("no-such-device.toml"), "{err}");
+}
+
+/// The loop on a described device's simulated plant is `hapbrake evaluate --device`'s
+/// closed loop of the same member, tick for tick: for every shipped description and the
+/// basic, indirect and bounded controllers (100 Hz), `run --device --lockstep`'s lowest
+/// normal energy is bit for bit the device simulator's (`DeviceSim::run`, which never
+/// goes through hapbrake-rt) — the spatial arm's and PTER's basic interfaces are not
+/// passive, so the numbers compared are not zeros.
+#[test]
+fn the_loop_on_a_simulated_device_is_the_device_simulators_closed_loop() {
+    use hapbrake_core::ControllerKind;
+    use hapbrake_sim::device_population::{draw, run_member, DeviceClass};
+    let mut negative = 0;
+    for file in ["knob.toml", "linear.toml", "pter.toml", "spatial.toml"] {
+        let path = config(file);
+        let desc = hapbrake_config::load_device(std::path::Path::new(&path)).unwrap();
+        let class = DeviceClass::of(&desc).unwrap()[0];
+        let member = draw(class, &desc, 0, 0, false);
+        for kind in [
+            ControllerKind::Basic,
+            ControllerKind::Indirect,
+            ControllerKind::Bounded,
+        ] {
+            let v = run_member(&member, kind, 100.0, 3.0);
+            assert!(v.error.is_none(), "{file} {kind:?}: {:?}", v.error);
+            let dir = temp_dir("run-device-parity");
+            let log = dir.path().join("log.csv");
+            let cmd = device_cmd(
+                &path,
+                "sim",
+                &log,
+                &["--lockstep", "--controller", kind.as_str()],
+            );
+            let o = Bounded::spawn(cmd, "run-device-parity").wait(Duration::from_secs(120));
+            o.expect(0, "completed");
+            assert_eq!(o.ticks(), v.ticks, "{file} {kind:?}");
+            let run_min = o.json["min_energy_n"].as_f64().unwrap() as f32;
+            // the simulator's minimum starts at 0 (the loop's at +inf)
+            let sim_min = v.min_energy_n as f32;
+            assert_eq!(
+                run_min.min(0.0).to_bits(),
+                sim_min.to_bits(),
+                "{file} {kind:?}: run {run_min} J, simulator {sim_min} J"
+            );
+            negative += usize::from(sim_min < 0.0);
+        }
+    }
+    assert!(negative > 0, "some compared minimum is not zero");
 }
