@@ -9,9 +9,11 @@
 //! deadbands derived from the brakes and encoders (`DeviceSim::controller_config`). The
 //! configuration (`--config`, the built-in default) gives the rest: `controller.kind` (or
 //! `--controller`), the VE rate, the `[loop]` table (rate, priorities, the passivity
-//! guard's mode and thresholds, the safety bounds but the workspace, which is planar) and
+//! guard's mode and thresholds, the jump, speed and deadline bounds) and
 //! the serial link's settings. The configuration's `[kinematics]`, `[brakes]`,
-//! `[encoders]` and `[environment]` are the planar device's and are not used.
+//! `[encoders]` and `[environment]` are the planar device's and are not used, nor is
+//! `loop.workspace_min/max`: the description's optional `[workspace]` bounds the handle
+//! (without it no workspace is checked).
 //!
 //! The loop, its safety checks, the log and the summary are `hapbrake run`'s, generic over
 //! the device's shape ([`hapbrake_rt::Runner`]): the log has `x`/`y` for the first two task
@@ -217,13 +219,17 @@ impl<S: Shape> Link for Sim<S> {}
 
 /// The planar run configuration's loop for a device of shape `S`: the same period,
 /// ticks, schedule, stall policy and log settings; the guard's mode and thresholds with
-/// the device's deadbands; the safety bounds but an unbounded workspace (the
-/// configuration's is planar; the description has none yet).
+/// the device's deadbands; the jump, speed and deadline bounds; the description's
+/// `[workspace]` (none: unbounded; the configuration's is planar).
 fn shaped<S: Shape>(
     c: hapbrake_rt::RunConfig,
     deadband: S::Joint,
+    workspace: Option<&hapbrake_config::schema::WorkspaceTable>,
     expect: DeviceExpectation,
 ) -> RunConfig<S> {
+    let corner = |v: Option<&Vec<f64>>, unbounded: f32| {
+        S::Task::from_fn(|i| v.and_then(|v| v.get(i)).map_or(unbounded, |&x| x as f32))
+    };
     let p = c.params;
     let l = p.limits;
     RunConfig {
@@ -232,8 +238,8 @@ fn shaped<S: Shape>(
             max_ticks: p.max_ticks,
             schedule: p.schedule,
             limits: SafetyLimits {
-                workspace_min: S::Task::splat(f32::NEG_INFINITY),
-                workspace_max: S::Task::splat(f32::INFINITY),
+                workspace_min: corner(workspace.map(|w| &w.min), f32::NEG_INFINITY),
+                workspace_max: corner(workspace.map(|w| &w.max), f32::INFINITY),
                 max_q_jump_rad: l.max_q_jump_rad,
                 max_qdot_rad_s: l.max_qdot_rad_s,
                 max_consecutive_misses: l.max_consecutive_misses,
@@ -296,7 +302,7 @@ where
         counts_per_rev: ctx.file.brake.iter().map(|b| b.counts_per_unit).collect(),
         description: Some(ctx.path.to_string()),
     };
-    let mut config = shaped::<S>(planar, deadband, expect);
+    let mut config = shaped::<S>(planar, deadband, ctx.file.workspace.as_ref(), expect);
     config.tap = tap;
     let runner = Runner::start(config).map_err(|e| match e {
         StartError::Buffer(b) => {

@@ -179,15 +179,15 @@ impl std::fmt::Display for Fault {
                 match dof {
                     1 => write!(
                         f,
-                        "the handle left the workspace at {x} (loop.workspace_min/max)"
+                        "the handle left the workspace at {x} (the device description's [workspace])"
                     ),
                     3 => write!(
                         f,
-                        "the handle left the workspace at ({x}, {y}, {z}) m (loop.workspace_min/max)"
+                        "the handle left the workspace at ({x}, {y}, {z}) m (the device description's [workspace])"
                     ),
                     _ => write!(
                         f,
-                        "the handle left the workspace at ({x}, {y}) m (loop.workspace_min/max)"
+                        "the handle left the workspace at ({x}, {y}) m (loop.workspace_min/max; with --device, the description's [workspace])"
                     ),
                 }
             }

@@ -226,7 +226,7 @@ pub fn check_device(info: &DeviceInfo, expect: &DeviceExpectation) -> Result<(),
         None => ("brakes.torque_limit", "encoders.counts_per_rev"),
     };
     let key = |k: &str, i: usize| match &expect.description {
-        Some(file) => format!("{file}: [[brake]] {} {k}", i + 1),
+        Some(file) => format!("{file}: brake[{i}].{k}"),
         None => format!("{k}[{i}]"),
     };
     if usize::from(info.brakes) != n {

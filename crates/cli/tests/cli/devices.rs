@@ -95,3 +95,53 @@ fn a_device_model_where_it_cannot_run_is_one_line() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `run --device` with a `[workspace]` the run leaves: the knob pushed to its end stop
+/// (0.1 rad) past a workspace of ±0.05 rad ends as a safety fault — exit 4,
+/// `left_workspace`, the line naming the description's `[workspace]`, the log whole and
+/// its last row released.
+#[test]
+fn leaving_a_described_workspace_is_a_safety_fault() {
+    let dir = tempfile::tempdir().unwrap();
+    let desc = dir.path().join("knob.toml");
+    let knob = std::fs::read_to_string(configs("knob.toml")).unwrap();
+    std::fs::write(
+        &desc,
+        format!("{knob}\n[workspace]\nmin = [-0.05]\nmax = [0.05]\n"),
+    )
+    .unwrap();
+    let log = dir.path().join("run.csv");
+    let o = hapbrake(&[
+        "run",
+        "--device",
+        desc.to_str().unwrap(),
+        "--lockstep",
+        "--no-rt",
+        "--json",
+        "--log",
+        log.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(4), "{err}");
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(j["exit_reason"], "left_workspace");
+    assert!(
+        err.contains("the handle left the workspace at 0.05")
+            && err.contains("(the device description's [workspace])"),
+        "{err}"
+    );
+    let text = std::fs::read_to_string(&log).unwrap();
+    let rows: Vec<&str> = text.lines().skip(1).collect();
+    assert_eq!(
+        rows.len() as u64,
+        j["ticks"].as_u64().unwrap(),
+        "the log is whole"
+    );
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let cmd = header.iter().position(|h| *h == "tau_cmd1").unwrap();
+    let last: Vec<&str> = rows.last().unwrap().split(',').collect();
+    assert_eq!(
+        last[cmd], "0.0",
+        "the faulting tick's command is the release"
+    );
+}

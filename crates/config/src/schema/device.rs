@@ -63,6 +63,22 @@ pub struct DeviceFile {
     pub kinematics: DeviceKinematics,
     /// `[[brake]]`: one table per brake, the coordinate shafts first (module doc).
     pub brake: Vec<BrakeTable>,
+    /// `[workspace]`: the box the handle must stay in when `hapbrake run --device` drives
+    /// the device (optional; without it the loop checks no workspace).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub workspace: Option<WorkspaceTable>,
+}
+
+/// `[workspace]` of a device description: the box of allowed handle positions, one value
+/// per task axis (the model's DOF), m (rad for a knob). Leaving it releases the brakes
+/// and stops the run (docs/safety.md).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WorkspaceTable {
+    /// Lower corner, m (rad for a knob), one value per task axis.
+    pub min: Vec<f64>,
+    /// Upper corner, m (rad for a knob), one value per task axis, each above `min`'s.
+    pub max: Vec<f64>,
 }
 
 /// `[kinematics]` of a device description.
@@ -310,6 +326,40 @@ impl DeviceFile {
                     1000.0,
                     "0 ≤ handle_mass ≤ 1000 kg",
                 )?;
+            }
+        }
+        if let Some(w) = &self.workspace {
+            let n = k.dof();
+            for (key, v) in [("workspace.min", &w.min), ("workspace.max", &w.max)] {
+                if v.len() != n {
+                    return Err(ConfigError::Bad {
+                        at: layers.locate(key),
+                        message: format!(
+                            "{key} has {} value(s), {} has {n} task axis/axes: give one per axis, m (rad for a knob)",
+                            v.len(),
+                            k.name()
+                        ),
+                    });
+                }
+                for (i, x) in v.iter().enumerate() {
+                    within(
+                        layers,
+                        &format!("{key}[{i}]"),
+                        *x,
+                        -100.0,
+                        100.0,
+                        "−100 ≤ corner ≤ 100 (m, or rad for a knob)",
+                    )?;
+                }
+            }
+            if let Some(i) = (0..n).find(|&i| !(w.min[i] < w.max[i])) {
+                return Err(ConfigError::Bad {
+                    at: layers.locate("workspace.max"),
+                    message: format!(
+                        "workspace.max[{i}] = {} is not above workspace.min[{i}] = {}: the upper corner must be above the lower one on every axis",
+                        w.max[i], w.min[i]
+                    ),
+                });
             }
         }
         let (want, have) = (k.brakes(), self.brake.len());

@@ -50,7 +50,7 @@ pub use canopen::{CanopenKeys, DriveKeys, EmcyModeKeys, EncoderKeys, UnitsKeys};
 pub use controller::{ControllerSection, DeltaEnd};
 pub use device::{
     BrakeTable, DeviceFile, DeviceKinematics, DeviceModel, LinearKeys, RedundantKeys, RotaryKeys,
-    SpatialKeys, DEVICE_DESCRIPTIONS, DEVICE_NAMES,
+    SpatialKeys, WorkspaceTable, DEVICE_DESCRIPTIONS, DEVICE_NAMES,
 };
 pub use encoders::EncodersSection;
 pub use environment::{CircleKeys, EnvironmentSection, FreeKeys, PlaneKeys};

@@ -108,6 +108,45 @@ fn bad_descriptions_are_one_line_each() {
     );
 }
 
+/// `[workspace]` (optional, `run --device`'s): one value per task axis, the upper corner
+/// above the lower one; a bad one is one line naming the key.
+#[test]
+fn a_workspace_has_one_corner_value_per_axis() {
+    let d = parse_device(SPATIAL, "spatial.toml").unwrap();
+    let w = d.workspace.expect("spatial.toml has a [workspace]");
+    assert_eq!((w.min.len(), w.max.len()), (3, 3));
+    assert!(parse_device(KNOB, "knob.toml").unwrap().workspace.is_none());
+    let two = format!("{KNOB}\n[workspace]\nmin = [-1.0, -1.0]\nmax = [1.0]\n");
+    let e = err(&two);
+    assert!(
+        e.contains(
+            "workspace.min has 2 value(s), rotary-1dof has 1 task axis/axes: give one per axis"
+        ),
+        "{e}"
+    );
+    let inverted = format!("{KNOB}\n[workspace]\nmin = [1.0]\nmax = [-1.0]\n");
+    let e = err(&inverted);
+    assert!(
+        e.contains("workspace.max[0] = -1 is not above workspace.min[0] = 1"),
+        "{e}"
+    );
+    let far = format!("{KNOB}\n[workspace]\nmin = [-1e9]\nmax = [1.0]\n");
+    assert!(
+        err(&far).contains("workspace.min[0] = -1000000000 is invalid"),
+        "{}",
+        err(&far)
+    );
+    let typo = format!("{KNOB}\n[workspace]\nmin = [-1.0]\nmax = [1.0]\nmaks = [2.0]\n");
+    assert!(
+        err(&typo).contains("unknown field `maks`"),
+        "{}",
+        err(&typo)
+    );
+    for e in [err(&two), err(&inverted)] {
+        assert_eq!(e.lines().count(), 1, "{e}");
+    }
+}
+
 /// A configuration (`run`, `sim`) with a device model's type: one line that says this
 /// command cannot drive it and where to go instead.
 #[test]

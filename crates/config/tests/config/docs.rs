@@ -351,10 +351,11 @@ fn same(a: &toml::Value, b: &toml::Value) -> bool {
 }
 
 /// The device descriptions' section lists exactly the keys of the device schema
-/// (`[kinematics]` of every model, `[[brake]]` as `brake.KEY`), each required.
+/// (`[kinematics]` of every model, `[[brake]]` as `brake.KEY`, the optional
+/// `[workspace]`), each required but the workspace's.
 #[test]
 fn every_device_key_is_documented_and_every_documented_device_key_exists() {
-    use hapbrake_config::schema::{BrakeTable, DeviceKinematics, DEVICE_NAMES};
+    use hapbrake_config::schema::{BrakeTable, DeviceKinematics, WorkspaceTable, DEVICE_NAMES};
     let (_, section) = ALL.split_once(DEVICE_HEADING).expect("the section");
     let doc = rows(section);
     let mut schema = BTreeSet::new();
@@ -367,12 +368,24 @@ fn every_device_key_is_documented_and_every_documented_device_key_exists() {
     for f in fields::<BrakeTable>() {
         schema.insert(format!("brake.{f}"));
     }
+    let optional: BTreeSet<String> = fields::<WorkspaceTable>()
+        .iter()
+        .map(|f| format!("workspace.{f}"))
+        .collect();
+    schema.extend(optional.iter().cloned());
     let documented: BTreeSet<String> = doc.keys().cloned().collect();
     assert_eq!(
         documented, schema,
         "docs/config.md's device section vs the schema"
     );
     for (k, default) in &doc {
-        assert_eq!(default, "required", "{k}: every device key is required");
+        if optional.contains(k) {
+            assert_eq!(default, "none", "{k}: the optional [workspace]'s default");
+        } else {
+            assert_eq!(
+                default, "required",
+                "{k}: every other device key is required"
+            );
+        }
     }
 }
