@@ -235,7 +235,7 @@ pub fn execute_with(
         return Err(CliError::new(
             ExitCode::Usage,
             format!(
-                "--lockstep runs the loop in virtual time, which only the simulated device                  follows: drop it for --backend {}",
+                "--lockstep runs the loop in virtual time, which only the simulated device follows: drop it for --backend {}",
                 args.backend
             ),
         ));
@@ -246,28 +246,25 @@ pub fn execute_with(
             "--lockstep runs the loop in virtual time and a VE process runs in real time: drop one of them (docs/ve.md)",
         ));
     }
-    if let Some(path) = &args.device {
-        if setup.ve.enabled || setup.environment.scene().is_some() {
-            return Err(CliError::new(
-                ExitCode::Usage,
-                format!(
-                    "--device {}: a described device renders its class's environment; scenes and the VE process are planar: drop --ve / the [scene]",
-                    path.display()
-                ),
-            ));
+    // a described device (`--device FILE`) or the configuration's planar one
+    let target = match &args.device {
+        Some(path) => {
+            if setup.ve.enabled || setup.environment.scene().is_some() {
+                return Err(CliError::new(
+                    ExitCode::Usage,
+                    format!(
+                        "--device {}: a described device renders its class's environment; scenes and the VE process are planar: drop --ve / the [scene]",
+                        path.display()
+                    ),
+                ));
+            }
+            Target::Described(
+                path.display().to_string(),
+                Box::new(hapbrake_config::load_device(path)?),
+            )
         }
-        let file = hapbrake_config::load_device(path)?;
-        crate::backend::check(&setup, &args.backend)?;
-        check_log_path(args, &setup)?;
-        let StopFlags { stop, waits } = flags()?;
-        if let Some(l) = live.as_deref_mut() {
-            l.set_stop(stop.clone());
-        }
-        let tap = live.and_then(crate::view::Live::take_tap);
-        let shown = path.display().to_string();
-        return crate::run_device::execute(args, &setup, &shown, &file, &stop, waits, tap);
-    }
-    let ctrl = setup.build_controller()?;
+        None => Target::Planar(setup.build_controller()?),
+    };
     crate::backend::check(&setup, &args.backend)?;
     check_log_path(args, &setup)?;
     let StopFlags { stop, waits } = flags()?;
@@ -275,6 +272,12 @@ pub fn execute_with(
         l.set_stop(stop.clone());
     }
     let tap = live.and_then(crate::view::Live::take_tap);
+    let ctrl = match target {
+        Target::Planar(ctrl) => ctrl,
+        Target::Described(path, file) => {
+            return crate::run_device::execute(args, &setup, &path, &file, &stop, waits, tap)
+        }
+    };
     match crate::ve::start(&setup, &stop)? {
         None => open_and_drive(
             args,
@@ -299,6 +302,13 @@ pub fn execute_with(
             open_and_drive(args, &setup, ctrl, &stop, waits, tap, &mut link)
         }
     }
+}
+
+/// What a run drives: the configuration's planar device (its controller), or a described
+/// one (`--device FILE`: its path as given and its description).
+enum Target {
+    Planar(Controller<AnyKinematics, AnyEnvironment>),
+    Described(String, Box<hapbrake_config::schema::DeviceFile>),
 }
 
 /// Open `args`' backend and [`drive_with`] it, the run carrying `attached` (the VE's

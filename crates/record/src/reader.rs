@@ -103,30 +103,10 @@ impl<R: Read> RecordReader<R> {
     pub fn scene_records(
         &mut self,
     ) -> impl Iterator<Item = Result<(Record, Option<SceneRecord>), ReadError>> + '_ {
-        let mut row = csv::StringRecord::new();
-        let header = csv::StringRecord::from(self.columns.clone());
         let scene = self.has_scene();
-        std::iter::from_fn(move || match self.csv.read_record(&mut row) {
-            Ok(false) => None,
-            Ok(true) => {
-                let r = row
-                    .deserialize::<Record>(Some(&header))
-                    .map_err(|e| row_error(e, &row, &header));
-                let s = if scene {
-                    row.deserialize::<SceneRecord>(Some(&header))
-                        .map(Some)
-                        .map_err(|e| error(e, &self.columns))
-                } else {
-                    Ok(None)
-                };
-                Some(r.and_then(|r| s.map(|s| (r, s))))
-            }
-            Err(e) => Some(Err(error(e, &self.columns))),
-        })
+        self.records_with(scene)
     }
-}
 
-impl<R: Read> RecordReader<R> {
     /// Whether the log has the axis columns ([`AXIS_COLUMNS`]: a device of a third task
     /// axis or more than two brakes, docs/log.md "Other devices").
     pub fn has_axes(&self) -> bool {
@@ -138,23 +118,31 @@ impl<R: Read> RecordReader<R> {
     pub fn axis_records(
         &mut self,
     ) -> impl Iterator<Item = Result<(Record, Option<AxisRecord>), ReadError>> + '_ {
+        let axes = self.has_axes();
+        self.records_with(axes)
+    }
+
+    /// The rows with the columns of `T` beside the record's (when `with`), in order.
+    fn records_with<T: serde::de::DeserializeOwned>(
+        &mut self,
+        with: bool,
+    ) -> impl Iterator<Item = Result<(Record, Option<T>), ReadError>> + '_ {
         let mut row = csv::StringRecord::new();
         let header = csv::StringRecord::from(self.columns.clone());
-        let axes = self.has_axes();
         std::iter::from_fn(move || match self.csv.read_record(&mut row) {
             Ok(false) => None,
             Ok(true) => {
                 let r = row
                     .deserialize::<Record>(Some(&header))
                     .map_err(|e| row_error(e, &row, &header));
-                let a = if axes {
-                    row.deserialize::<AxisRecord>(Some(&header))
+                let extra = if with {
+                    row.deserialize::<T>(Some(&header))
                         .map(Some)
                         .map_err(|e| row_error(e, &row, &header))
                 } else {
                     Ok(None)
                 };
-                Some(r.and_then(|r| a.map(|a| (r, a))))
+                Some(r.and_then(|r| extra.map(|x| (r, x))))
             }
             Err(e) => Some(Err(error(e, &self.columns))),
         })
