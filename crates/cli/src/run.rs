@@ -147,6 +147,15 @@ pub fn run(args: RunArgs) -> Result<ExitCode, CliError> {
         print!("{}", effective_toml(&args.setup()?)?);
         return Ok(ExitCode::Success);
     }
+    if let (Some(_), Some(device)) = (&args.live.view, &args.device) {
+        return Err(CliError::new(
+            ExitCode::Usage,
+            format!(
+                "--view with --device {}: the live view draws the configuration's planar arm, not a described device: drop --view and replay the run's --log with `hapbrake plot` (docs/log.md, \"Other devices\")",
+                device.display()
+            ),
+        ));
+    }
     let mut live = match &args.live.view {
         Some(_) => Some(crate::view::Live::run(
             &args.live,

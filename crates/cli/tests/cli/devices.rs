@@ -145,3 +145,17 @@ fn leaving_a_described_workspace_is_a_safety_fault() {
         "the faulting tick's command is the release"
     );
 }
+
+/// The live view draws the configuration's planar arm: `run --device … --view` is one
+/// line naming both, exit 2, before anything runs.
+#[test]
+fn the_live_view_of_a_described_device_is_refused() {
+    let o = hapbrake(&["run", "--device", &configs("knob.toml"), "--view"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("--view with --device") && err.contains("hapbrake plot"),
+        "{err}"
+    );
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+}
