@@ -188,7 +188,16 @@ fn a_described_device_runs_on_its_board() {
                 &path,
                 &format!("serial:{pty}"),
                 &log,
-                &["--duration", "2", "--controller", "bounded"],
+                // missed deadlines are counted, not fatal: the row is about the board and
+                // the loop's shape, not real-time performance on a shared machine
+                &[
+                    "--duration",
+                    "2",
+                    "--controller",
+                    "bounded",
+                    "--set",
+                    "loop.max_consecutive_misses=1000000",
+                ],
             ),
             "run-device-board",
         )
