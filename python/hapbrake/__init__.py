@@ -11,10 +11,13 @@ the 1 kHz real-time loop of the ``hapbrake`` command line, on the same Rust code
   log column).
 - ``evaluate(members=..., seed=..., ...)``: ``hapbrake evaluate``; ``.runs`` (the
   population table, a dict of numpy arrays for ``pandas.DataFrame``), ``.summary``.
+- ``evaluate_devices(device="all", ...)``: ``hapbrake evaluate --device``, the populations
+  of the other device classes (a knob, a linear brake, PTER, the spatial arm).
 - ``Controller(config).step(sensors)``: core's controller for your own loop.
 - ``analyze(inputs, config)``: ``hapbrake analyze``.
-- ``run(config, backend="sim", duration=...)``: ``hapbrake run``, the real-time loop;
-  Ctrl-C stops it with the brakes released.
+- ``run(config, backend="sim", duration=..., device=None)``: ``hapbrake run``, the
+  real-time loop (on a described device with ``device=``); Ctrl-C stops it with the
+  brakes released.
 - ``read_log(path)``: a CSV log as the same dict of numpy arrays.
 
 Not here yet: ``hapbrake.ve``, the client of the virtual-environment protocol (issue 20):
@@ -29,6 +32,7 @@ from ._native import (
     Config,
     ConfigError,
     Controller,
+    DeviceEvaluation,
     Evaluation,
     EvaluationError,
     RunError,
@@ -38,6 +42,7 @@ from ._native import (
     __version__,
     analyze,
     evaluate,
+    evaluate_devices,
     read_log,
     simulate,
 )
@@ -48,6 +53,7 @@ __all__ = [
     "Config",
     "ConfigError",
     "Controller",
+    "DeviceEvaluation",
     "Evaluation",
     "EvaluationError",
     "RunError",
@@ -57,6 +63,7 @@ __all__ = [
     "__version__",
     "analyze",
     "evaluate",
+    "evaluate_devices",
     "read_log",
     "run",
     "simulate",

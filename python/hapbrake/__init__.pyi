@@ -115,6 +115,37 @@ class Evaluation:
     def table(self) -> str:
         """The table ``hapbrake evaluate`` prints."""
 
+class DeviceEvaluation:
+    """The result of :func:`evaluate_devices`."""
+
+    @property
+    def summary(self) -> Dict[str, Any]:
+        """Equal to ``hapbrake evaluate --device … --json``'s object (``rows``: one per
+        class × controller × VE rate with ``passive_pct``, ``smooth_pct``, the
+        penetration's ``max_penetration_median`` / ``_p95`` in task units; ``skipped``)."""
+    @property
+    def runs(self) -> Dict[str, np.ndarray]:
+        """One row per run (class × member × controller × VE rate): ``class``,
+        ``member`` and the verdict (``min_energy_n`` J, ``passive``, ``smooth``,
+        ``max_penetration`` m or rad, …)."""
+    @property
+    def table(self) -> str:
+        """The table ``hapbrake evaluate --device`` prints."""
+
+def evaluate_devices(
+    device: str = "all",
+    members: int = 200,
+    seed: int = 1,
+    ve_rates: Sequence[float] = (100.0, 20.0),
+    controllers: Optional[Sequence[str]] = None,
+    duration: float = 10.0,
+) -> DeviceEvaluation:
+    """Every controller on a seeded population of each device class (``hapbrake
+    evaluate --device``): ``device`` a description file, a model's name
+    (``rotary-1dof``, ``linear-1dof``, ``redundant-planar``, ``spatial-rrp``) or
+    ``all``; ``members`` per class. ve_rates: Hz (10–100, dividing 1000). duration:
+    simulated s per run (≤ 600). Runs that faulted raise EvaluationError."""
+
 def evaluate(
     members: int = 200,
     seed: int = 1,

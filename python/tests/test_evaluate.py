@@ -113,3 +113,34 @@ def test_a_progress_callback_that_raises_cancels_the_rest():
 
     with pytest.raises(Stop):
         hapbrake.evaluate(members=50, duration=2.0, progress=progress)
+
+
+def test_the_device_populations_equal_the_binarys(cli, tmp_path):
+    # the knob's two classes and PTER, 3 members each, two controllers, 1 s: the report
+    # and every run as `hapbrake evaluate --device … --json --runs`
+    for device, classes in [("rotary-1dof", {"rotary-1dof", "rotary-1dof-detents"}),
+                            ("redundant-planar", {"redundant-planar"})]:
+        runs_file = tmp_path / f"{device}.json"
+        want = cli_json(cli, "evaluate", "--device", device, "--members", 3, "--seed", 5,
+                        "--duration", 1.0, "--ve-rates", "100,20",
+                        "--controllers", "basic,bounded", "--json", "--runs", runs_file)
+        ev = hapbrake.evaluate_devices(device, members=3, seed=5, duration=1.0,
+                                       ve_rates=[100, 20], controllers=["basic", "bounded"])
+        assert ev.summary == want
+        assert {r["class"] for r in ev.summary["rows"]} == classes
+        runs = json.loads(runs_file.read_text())
+        assert len(ev.runs["class"]) == len(runs) == 3 * len(classes) * 2 * 2
+        for i, r in enumerate(runs):
+            assert ev.runs["class"][i] == r["class"] and ev.runs["member"][i] == r["member"]
+            for k, v in r["verdict"].items():
+                assert same(ev.runs[k][i].item(), v), (device, i, k)
+        assert "bounded" in str(ev)
+
+
+def test_device_evaluation_bad_input():
+    with pytest.raises(ValueError, match="members 0 is invalid"):
+        hapbrake.evaluate_devices("all", members=0)
+    with pytest.raises(ValueError, match="ve-rates 30 is invalid"):
+        hapbrake.evaluate_devices("all", ve_rates=[30])
+    with pytest.raises(hapbrake.ConfigError, match="no-such.toml"):
+        hapbrake.evaluate_devices("no-such.toml")

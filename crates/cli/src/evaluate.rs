@@ -119,43 +119,48 @@ pub struct EvaluateArgs {
     pub device: Option<String>,
 }
 
-/// `hapbrake evaluate --device`: the population of each class (docs/devices.md).
-fn run_device(args: &EvaluateArgs, device: &str) -> Result<ExitCode, CliError> {
-    use hapbrake_config::schema::{DeviceFile, DEVICE_DESCRIPTIONS};
-    use hapbrake_sim::device_population::{evaluate, DeviceClass};
-    let usage = |m: String| CliError::new(ExitCode::Usage, m);
-    for (given, flag) in [
-        (!args.scenes.is_empty(), "--scenes"),
-        (args.svg.is_some(), "--svg"),
-        (args.overdrive.is_some(), "--overdrive"),
-        (args.no_lag_prediction, "--no-lag-prediction"),
-    ] {
-        if given {
-            return Err(usage(format!(
-                "{flag} applies to the paper's arm only: drop it with --device (docs/devices.md)"
-            )));
-        }
+/// What is wrong with a device population's size, run length (s) or VE rates (Hz), as
+/// the line `--members`, `--duration` or `--ve-rates` gets (`None`: nothing).
+pub fn device_plan_error(members: u32, duration_s: f64, ve_rates: &[f64]) -> Option<String> {
+    if !(1..=100_000).contains(&members) {
+        return Some(format!(
+            "--members {members} is invalid: allowed 1 ≤ N ≤ 100000"
+        ));
     }
-    if !(1..=100_000).contains(&args.members) {
-        return Err(usage(format!(
-            "--members {} is invalid: allowed 1 ≤ N ≤ 100000",
-            args.members
-        )));
+    if !(duration_s > 0.0 && duration_s <= 600.0) {
+        return Some(format!(
+            "--duration {duration_s} is invalid: allowed 0 < S ≤ 600 s"
+        ));
     }
-    if !(args.duration > 0.0 && args.duration <= 600.0) {
-        return Err(usage(format!(
-            "--duration {} is invalid: allowed 0 < S ≤ 600 s",
-            args.duration
-        )));
-    }
-    for &r in &args.ve_rates {
+    for &r in ve_rates {
         let d = 1000.0 / r;
         if !(10.0..=100.0).contains(&r) || (d - d.round()).abs() > 1e-9 {
-            return Err(usage(format!(
+            return Some(format!(
                 "--ve-rates {r} is invalid: allowed 10–100 Hz dividing the 1000 Hz control rate"
-            )));
+            ));
         }
     }
+    None
+}
+
+/// The device classes `device` names (`--device FILE|CLASS|all`): a description file, a
+/// model's name (its shipped description) or all four, each with its classes (the knob's
+/// end stop and detents, …), and the models the simulator has no body for.
+#[allow(clippy::type_complexity)]
+pub fn device_classes(
+    device: &str,
+) -> Result<
+    (
+        Vec<(
+            hapbrake_sim::device_population::DeviceClass,
+            hapbrake_config::schema::DeviceFile,
+        )>,
+        Vec<&'static str>,
+    ),
+    CliError,
+> {
+    use hapbrake_config::schema::{DeviceFile, DEVICE_DESCRIPTIONS};
+    use hapbrake_sim::device_population::DeviceClass;
     let builtin = |name: &str| -> Result<DeviceFile, CliError> {
         let text = DEVICE_DESCRIPTIONS
             .iter()
@@ -187,12 +192,38 @@ fn run_device(args: &EvaluateArgs, device: &str) -> Result<ExitCode, CliError> {
         }
     }
     if classes.is_empty() {
-        return Err(usage(format!(
-            "--device {device}: the simulator has no body for {} yet (issue 19); evaluate \
-             another class",
-            skipped.join(", ")
-        )));
+        return Err(CliError::new(
+            ExitCode::Usage,
+            format!(
+                "--device {device}: the simulator has no body for {} yet (issue 19); evaluate \
+                 another class",
+                skipped.join(", ")
+            ),
+        ));
     }
+    Ok((classes, skipped))
+}
+
+/// `hapbrake evaluate --device`: the population of each class (docs/devices.md).
+fn run_device(args: &EvaluateArgs, device: &str) -> Result<ExitCode, CliError> {
+    use hapbrake_sim::device_population::evaluate;
+    let usage = |m: String| CliError::new(ExitCode::Usage, m);
+    for (given, flag) in [
+        (!args.scenes.is_empty(), "--scenes"),
+        (args.svg.is_some(), "--svg"),
+        (args.overdrive.is_some(), "--overdrive"),
+        (args.no_lag_prediction, "--no-lag-prediction"),
+    ] {
+        if given {
+            return Err(usage(format!(
+                "{flag} applies to the paper's arm only: drop it with --device (docs/devices.md)"
+            )));
+        }
+    }
+    if let Some(m) = device_plan_error(args.members, args.duration, &args.ve_rates) {
+        return Err(usage(m));
+    }
+    let (classes, skipped) = device_classes(device)?;
     if let Some(j) = args.jobs {
         let _ = rayon::ThreadPoolBuilder::new()
             .num_threads(j)

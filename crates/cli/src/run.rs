@@ -315,6 +315,10 @@ pub fn execute_with(
 
 /// What a run drives: the configuration's planar device (its controller), or a described
 /// one (`--device FILE`: its path as given and its description).
+#[allow(
+    clippy::large_enum_variant,
+    reason = "one per run, moved into the loop at once: the controller lives on the stack there anyway"
+)]
 enum Target {
     Planar(Controller<AnyKinematics, AnyEnvironment>),
     Described(String, Box<hapbrake_config::schema::DeviceFile>),

@@ -10,6 +10,7 @@
 //! | `Config.load`, `.to_toml` | `--config`, `--set`, `run --print-config` | `hapbrake_config::load`, `effective_toml` |
 //! | `simulate` | `sim --json --log` | `Scenario::from_setup`, `Scenario::run_with` |
 //! | `evaluate` | `evaluate --json --runs` | `hapbrake_sim::evaluation` |
+//! | `evaluate_devices` | `evaluate --device … --json --runs` | `hapbrake_sim::device_population` |
 //! | `Controller.step` | (the loop's step) | `hapbrake_core::Controller::step` |
 //! | `analyze` | `analyze` | `hapbrake_cli::analyze::Analyzer` |
 //! | `run` | `run --json` | `hapbrake_cli::run::execute_with` |
@@ -26,6 +27,7 @@ mod controller;
 mod convert;
 mod errors;
 mod evaluate;
+mod evaluate_devices;
 mod log;
 mod run;
 mod simulate;
@@ -41,11 +43,13 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<config::Config>()?;
     m.add_class::<simulate::Simulation>()?;
     m.add_class::<evaluate::Evaluation>()?;
+    m.add_class::<evaluate_devices::DeviceEvaluation>()?;
     m.add_class::<controller::Controller>()?;
     m.add_class::<controller::Tick>()?;
     m.add_class::<run::RunResult>()?;
     m.add_function(wrap_pyfunction!(simulate::simulate, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate::evaluate, m)?)?;
+    m.add_function(wrap_pyfunction!(evaluate_devices::evaluate_devices, m)?)?;
     m.add_function(wrap_pyfunction!(analyze::analyze, m)?)?;
     m.add_function(wrap_pyfunction!(run::run, m)?)?;
     m.add_function(wrap_pyfunction!(log::read_log, m)?)?;

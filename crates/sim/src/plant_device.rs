@@ -110,7 +110,11 @@ impl<S: Shape> Device<S> for PlantDevice<S> {
         }
         let meas = self.measured();
         let vel: [f64; 4] = match self.prev_meas {
-            Some(p) => core::array::from_fn(|i| (meas[i] - p[i]) / PERIOD_S),
+            Some(p) => core::array::from_fn(|i| {
+                meas.get(i)
+                    .zip(p.get(i))
+                    .map_or(0.0, |(m, q)| (m - q) / PERIOD_S)
+            }),
             None => [0.0; 4],
         };
         self.prev_meas = Some(meas);

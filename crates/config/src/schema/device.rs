@@ -352,7 +352,7 @@ impl DeviceFile {
                     )?;
                 }
             }
-            if let Some(i) = (0..n).find(|&i| !(w.min[i] < w.max[i])) {
+            if let Some(i) = (0..n).find(|&i| w.min[i] >= w.max[i]) {
                 return Err(ConfigError::Bad {
                     at: layers.locate("workspace.max"),
                     message: format!(
