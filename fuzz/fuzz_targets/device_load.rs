@@ -14,6 +14,11 @@ fuzz_target!(|data: &[u8]| {
     match parse_device(text, "fuzz.toml") {
         Ok(d) => {
             assert_eq!(d.brake.len(), d.kinematics.brakes());
+            if let Some(w) = &d.workspace {
+                let n = d.kinematics.dof();
+                assert!(w.min.len() == n && w.max.len() == n);
+                assert!(w.min.iter().zip(&w.max).all(|(a, b)| a < b));
+            }
             let _ = d.model();
         }
         Err(e) => {
