@@ -59,7 +59,7 @@
 //! use hapbrake_hw::driver::can::SlcanBus;
 //! use hapbrake_hw::driver::canopen::{CanopenConfig, CanopenDevice};
 //!
-//! let cfg = CanopenConfig { nodes: [5, 6], ..CanopenConfig::default() };
+//! let cfg = CanopenConfig { nodes: vec![5, 6], ..CanopenConfig::default() };
 //! let bus = SlcanBus::open("/dev/ttyACM0", cfg.bitrate)?;
 //! let mut dev = CanopenDevice::new(bus, cfg);
 //! println!("{:?}", dev.bus_load(1000.0)); // 665 bits, 66.5 % at 1 Mbit/s, 1 kHz

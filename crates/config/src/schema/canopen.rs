@@ -1,4 +1,4 @@
-//! `[canopen]`, `[canopen.drive1]`, `[canopen.drive2]`: the CANopen master's settings
+//! `[canopen]`, `[canopen.drive1]` … `[canopen.drive8]`: the CANopen master's settings
 //! (`--backend can:IFACE`, `slcan:PATH`).
 //!
 //! **The schema is here; the settings are hapbrake-hw's**, as for `[serial]`
@@ -58,7 +58,7 @@ pub enum EmcyModeKeys {
     AllErrors,
 }
 
-/// The keys of `[canopen.drive1]` and `[canopen.drive2]`: serde's remote derive of
+/// The keys of `[canopen.drive1]` … `[canopen.drive8]`: serde's remote derive of
 /// [`DriveOptions`].
 #[derive(Serialize, Deserialize)]
 #[serde(
@@ -96,10 +96,11 @@ pub struct DriveKeys {
     default = "CanopenConfig::default"
 )]
 pub struct CanopenKeys {
-    /// `nodes`: 1 … 8 node ids, one per brake; while the run loop is planar, exactly the
-    /// configuration's two brakes (docs/canopen.md, "How many nodes").
+    /// `nodes`: 1 … 8 node ids, one per brake (docs/canopen.md, "How many nodes"); the
+    /// count is checked against the device's brakes where the run builds its master (2
+    /// for the planar configuration, the `[[brake]]` count of a `--device` description).
     #[serde(deserialize_with = "nodes::deserialize")]
-    pub nodes: [u8; 2],
+    pub nodes: Vec<u8>,
     /// `bitrate`, bit/s.
     pub bitrate: u32,
     /// `sdo_timeout_ms`.
@@ -184,28 +185,39 @@ pub struct CanopenKeys {
     /// `[canopen.drive2]`.
     #[serde(with = "DriveKeys")]
     pub drive2: DriveOptions,
+    /// `[canopen.drive3]` (brake 3 of a described device).
+    #[serde(with = "DriveKeys")]
+    pub drive3: DriveOptions,
+    /// `[canopen.drive4]`.
+    #[serde(with = "DriveKeys")]
+    pub drive4: DriveOptions,
+    /// `[canopen.drive5]`.
+    #[serde(with = "DriveKeys")]
+    pub drive5: DriveOptions,
+    /// `[canopen.drive6]`.
+    #[serde(with = "DriveKeys")]
+    pub drive6: DriveOptions,
+    /// `[canopen.drive7]`.
+    #[serde(with = "DriveKeys")]
+    pub drive7: DriveOptions,
+    /// `[canopen.drive8]`.
+    #[serde(with = "DriveKeys")]
+    pub drive8: DriveOptions,
 }
 
-/// Durations as milliseconds (f64) in the file. A value no `Duration` can hold
-/// (negative, not finite) is refused here, with the key, the value and the range as
-/// [`CanopenConfig::validate`] would say them ([`CanopenConfig::TIMEOUT_LIMITS_MS`]); the
-/// rest is left to `validate`.
-/// `canopen.nodes`: a list of 1 … 8 node ids (one per brake), 1 … 127, all different;
-/// while the host's loop is planar its length must be the configuration's brake count, 2
-/// (issue 19 item 6). Each way to get it wrong is one line naming the key. A list of two
-/// is left to [`CanopenConfig::validate`] for its range and distinctness (its messages).
+/// `canopen.nodes`: a list of 1 … 8 node ids (one per brake), 1 … 127, all different.
+/// Each way to get it wrong is one line naming the key. A list of two is left to
+/// [`CanopenConfig::validate`] for its range and distinctness (its messages). The count
+/// against the device's brakes is the run's ([`CanopenConfig::node_ids`]).
 mod nodes {
     use serde::{Deserialize, Deserializer};
-
-    /// The brakes of the configuration (`[brakes]` has two entries) and of the loop.
-    const BRAKES: usize = hapbrake_core::JOINTS;
 
     fn list(v: &[i64]) -> String {
         let items: Vec<String> = v.iter().map(i64::to_string).collect();
         format!("[{}]", items.join(", "))
     }
 
-    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<[u8; 2], D::Error> {
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<u8>, D::Error> {
         use serde::de::Error;
         let v = Vec::<i64>::deserialize(d)?;
         if !(1..=8).contains(&v.len()) {
@@ -215,15 +227,18 @@ mod nodes {
                 v.len()
             )));
         }
-        if let Some((i, &id)) = v.iter().enumerate().find(|(_, &id)| {
-            !(0..=255).contains(&id) || (v.len() != BRAKES && !(1..=127).contains(&id))
-        }) {
+        let pair = v.len() == 2;
+        if let Some((i, &id)) = v
+            .iter()
+            .enumerate()
+            .find(|(_, &id)| !(0..=255).contains(&id) || (!pair && !(1..=127).contains(&id)))
+        {
             return Err(D::Error::custom(format!(
                 "canopen.nodes = {} is invalid: allowed 1 ≤ node id ≤ 127 (canopen.nodes[{i}] = {id})",
                 list(&v)
             )));
         }
-        if v.len() != BRAKES {
+        if !pair {
             if let Some((i, &id)) = v
                 .iter()
                 .enumerate()
@@ -234,19 +249,16 @@ mod nodes {
                     list(&v)
                 )));
             }
-            return Err(D::Error::custom(format!(
-                "canopen.nodes = {} has {} node id(s), the configuration {BRAKES} brakes (`brakes`: [brakes] torque_limit and gain have one entry per brake; the run loop drives {BRAKES}; the CANopen master itself takes 1 to 8 drives, CanopenDevice::with_nodes in hapbrake-hw): allowed one node id per brake, e.g. nodes = [1, 2] (docs/canopen.md)",
-                list(&v),
-                v.len()
-            )));
         }
-        match v[..] {
-            [a, b] => Ok([a as u8, b as u8]),
-            _ => Err(D::Error::custom("canopen.nodes: two node ids")),
-        }
+        // every id is in 0 ..= 255 (checked above)
+        Ok(v.iter().map(|&id| id as u8).collect())
     }
 }
 
+/// Durations as milliseconds (f64) in the file. A value no `Duration` can hold
+/// (negative, not finite) is refused here, with the key, the value and the range as
+/// [`CanopenConfig::validate`] would say them ([`CanopenConfig::TIMEOUT_LIMITS_MS`]); the
+/// rest is left to `validate`.
 mod ms {
     use serde::{Deserialize, Deserializer, Serializer};
     use std::time::Duration;

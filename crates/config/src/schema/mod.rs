@@ -108,7 +108,7 @@ pub struct Config {
 /// Every table of the schema. serde would read a struct from an array too (`sim.hand =
 /// [1, 2]` setting the first two keys in order); a value where one of these tables belongs
 /// is refused instead.
-pub const TABLES: [&str; 18] = [
+pub const TABLES: [&str; 24] = [
     "kinematics",
     "brakes",
     "encoders",
@@ -121,6 +121,12 @@ pub const TABLES: [&str; 18] = [
     "canopen",
     "canopen.drive1",
     "canopen.drive2",
+    "canopen.drive3",
+    "canopen.drive4",
+    "canopen.drive5",
+    "canopen.drive6",
+    "canopen.drive7",
+    "canopen.drive8",
     "sim",
     "sim.arm",
     "sim.brake",

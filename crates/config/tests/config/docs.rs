@@ -25,7 +25,7 @@ static DOC: std::sync::LazyLock<&str> =
     std::sync::LazyLock::new(|| ALL.split(DEVICE_HEADING).next().unwrap_or(ALL));
 
 /// `(key, default cell)` of every row of docs/config.md's tables; `driveN` stands for
-/// `drive1` and `drive2`.
+/// `drive1` … `drive8`.
 fn documented() -> BTreeMap<String, String> {
     rows(&DOC)
 }
@@ -58,10 +58,9 @@ fn rows(doc: &str) -> BTreeMap<String, String> {
 
 fn expand(key: &str) -> Vec<String> {
     if key.contains("driveN") {
-        vec![
-            key.replace("driveN", "drive1"),
-            key.replace("driveN", "drive2"),
-        ]
+        (1..=8)
+            .map(|n| key.replace("driveN", &format!("drive{n}")))
+            .collect()
     } else {
         vec![key.to_string()]
     }
@@ -105,6 +104,30 @@ fn schema_keys() -> BTreeSet<String> {
         ),
         (
             "canopen.drive2",
+            vec![fields_of(|d| DriveKeys::deserialize(d))],
+        ),
+        (
+            "canopen.drive3",
+            vec![fields_of(|d| DriveKeys::deserialize(d))],
+        ),
+        (
+            "canopen.drive4",
+            vec![fields_of(|d| DriveKeys::deserialize(d))],
+        ),
+        (
+            "canopen.drive5",
+            vec![fields_of(|d| DriveKeys::deserialize(d))],
+        ),
+        (
+            "canopen.drive6",
+            vec![fields_of(|d| DriveKeys::deserialize(d))],
+        ),
+        (
+            "canopen.drive7",
+            vec![fields_of(|d| DriveKeys::deserialize(d))],
+        ),
+        (
+            "canopen.drive8",
             vec![fields_of(|d| DriveKeys::deserialize(d))],
         ),
         ("sim", vec![fields::<SimParams>()]),
@@ -253,6 +276,36 @@ fn maximal() -> Setup {
         "canopen.drive2.units=given",
         "canopen.drive2.position_unit_rad=0.001",
         "canopen.drive2.velocity_unit_rad_s=0.001",
+        "canopen.drive3.encoder=fixed",
+        "canopen.drive3.increments_per_rev=4096",
+        "canopen.drive3.units=given",
+        "canopen.drive3.position_unit_rad=0.001",
+        "canopen.drive3.velocity_unit_rad_s=0.001",
+        "canopen.drive4.encoder=fixed",
+        "canopen.drive4.increments_per_rev=4096",
+        "canopen.drive4.units=given",
+        "canopen.drive4.position_unit_rad=0.001",
+        "canopen.drive4.velocity_unit_rad_s=0.001",
+        "canopen.drive5.encoder=fixed",
+        "canopen.drive5.increments_per_rev=4096",
+        "canopen.drive5.units=given",
+        "canopen.drive5.position_unit_rad=0.001",
+        "canopen.drive5.velocity_unit_rad_s=0.001",
+        "canopen.drive6.encoder=fixed",
+        "canopen.drive6.increments_per_rev=4096",
+        "canopen.drive6.units=given",
+        "canopen.drive6.position_unit_rad=0.001",
+        "canopen.drive6.velocity_unit_rad_s=0.001",
+        "canopen.drive7.encoder=fixed",
+        "canopen.drive7.increments_per_rev=4096",
+        "canopen.drive7.units=given",
+        "canopen.drive7.position_unit_rad=0.001",
+        "canopen.drive7.velocity_unit_rad_s=0.001",
+        "canopen.drive8.encoder=fixed",
+        "canopen.drive8.increments_per_rev=4096",
+        "canopen.drive8.units=given",
+        "canopen.drive8.position_unit_rad=0.001",
+        "canopen.drive8.velocity_unit_rad_s=0.001",
     ])
     .unwrap()
 }

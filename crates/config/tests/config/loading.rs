@@ -203,7 +203,8 @@ fn invalid_values_name_key_value_and_range() {
         ("serial.watchdog_ms=0", "serial.watchdog_ms", "0"),
         ("canopen.nodes=[1, 1]", "canopen.nodes", "[1, 1]"),
         ("canopen.nodes=[0, 2]", "canopen.nodes[0]", "0"),
-        // issue 19 item 6: 1 … 8 nodes, distinct, 1 … 127; the loop's 2 brakes
+        // issue 19 item 6: 1 … 8 nodes, distinct, 1 … 127 (the count against the
+        // device's brakes is the run's: crates/cli/tests/cli/run_device.rs)
         ("canopen.nodes=[]", "canopen.nodes", "[]"),
         (
             "canopen.nodes=[1, 2, 3, 4, 5, 6, 7, 8, 9]",
@@ -213,8 +214,7 @@ fn invalid_values_name_key_value_and_range() {
         ("canopen.nodes=[1, 2, 200]", "canopen.nodes", "[1, 2, 200]"),
         ("canopen.nodes=[1, 300]", "canopen.nodes", "[1, 300]"),
         ("canopen.nodes=[5, 6, 5]", "canopen.nodes", "[5, 6, 5]"),
-        ("canopen.nodes=[1, 2, 3]", "canopen.nodes", "[1, 2, 3]"),
-        ("canopen.nodes=[4]", "canopen.nodes", "[4]"),
+        ("canopen.nodes=[0]", "canopen.nodes", "[0]"),
         ("canopen.pdo_timeout_ms=-3", "canopen.pdo_timeout_ms", "-3"),
     ] {
         let e = err(&[set]);
@@ -223,11 +223,18 @@ fn invalid_values_name_key_value_and_range() {
             "{set}: {e}"
         );
     }
-    // the count line names the key, both counts and the fix
-    assert_eq!(
-        err(&["canopen.nodes=[1, 2, 3]"]),
-        "--set canopen.nodes=[1, 2, 3]: canopen.nodes = [1, 2, 3] has 3 node id(s), the configuration 2 brakes (`brakes`: [brakes] torque_limit and gain have one entry per brake; the run loop drives 2; the CANopen master itself takes 1 to 8 drives, CanopenDevice::with_nodes in hapbrake-hw): allowed one node id per brake, e.g. nodes = [1, 2] (docs/canopen.md)"
-    );
+    // 1 … 8 different ids load, whatever their count (a described device's drives)
+    for (set, ids) in [
+        ("canopen.nodes=[4]", &[4u8][..]),
+        ("canopen.nodes=[1, 2, 3]", &[1, 2, 3][..]),
+        (
+            "canopen.nodes=[8, 7, 6, 5, 4, 3, 2, 1]",
+            &[8, 7, 6, 5, 4, 3, 2, 1][..],
+        ),
+    ] {
+        let s = paper(&[set]).unwrap_or_else(|e| panic!("{set}: {e}"));
+        assert_eq!(s.canopen.nodes, ids, "{set}");
+    }
 }
 
 #[test]

@@ -1,6 +1,6 @@
 //! [`CanopenConfig`]: every setting of the CANopen master, its defaults and its
 //! validation — the runtime types only. How a configuration file writes them (the
-//! `[canopen]` table and `[canopen.drive1]`, `[canopen.drive2]`: keys, durations as `_ms`
+//! `[canopen]` table and `[canopen.drive1]` … `[canopen.drive8]`: keys, durations as `_ms`
 //! keys in milliseconds, unknown keys denied, every key optional with the default of
 //! [`CanopenConfig::default`]) is hapbrake-config's schema; this crate knows no file
 //! format. [`CanopenConfig::validate`] owns the ranges, which the master checks again at
@@ -14,7 +14,11 @@
 //! within ~1–5 ms (EPOS4: < 1 ms at 1 Mbit/s), and a cycle of two drives needs 0.67 ms
 //! of bus time at 1 Mbit/s: so `pdo_timeout_ms = 4`, counted from the SYNC's sending (1 ms
 //! USB out + 0.25 ms RPDOs and SYNC + 0.3 ms drive + 0.42 ms TPDOs + 1 ms USB in = 3.0 ms,
-//! rounded up; the host's own stalls do not count, [`crate::driver::wait`]), `sdo_timeout_ms =
+//! rounded up; the host's own stalls do not count, [`crate::driver::wait`]). The bus part
+//! grows with the drives (≈ 0.083 ms of RPDO and 0.21 ms of TPDOs per drive at 1 Mbit/s):
+//! 3.3 ms for 3 drives, 3.6 ms for 4, 3.85 ms for 5, so the one default of 4 ms holds for
+//! 1 to 5 drives; 6 to 8 drives need ≥ 4.1 / 4.4 / 4.7 ms (and more than one 1 kHz period of
+//! bus time: a lower rate or `velocity_pdo = false`), which docs/canopen.md says. `sdo_timeout_ms =
 //! 50` (10× a slow drive's SDO answer, short enough that a wrong node id is named within
 //! a fraction of a second), `host_heartbeat_ms = 20` with the drives' consumer timeout
 //! `host_heartbeat_timeout_ms = 60` (3 periods: a host that dies is noticed within 60 ms
@@ -60,7 +64,7 @@ pub enum Units {
     Given,
 }
 
-/// Settings of one drive (`[canopen.drive1]`, `[canopen.drive2]`).
+/// Settings of one drive (`[canopen.drive1]` … `[canopen.drive8]`).
 #[derive(Clone, Debug, PartialEq, Default)]
 pub struct DriveOptions {
     /// Source of the encoder resolution.
@@ -124,8 +128,11 @@ impl EmcyPolicy {
 /// docs for the defaults' grounds, docs/canopen.md for every key.
 #[derive(Clone, Debug, PartialEq)]
 pub struct CanopenConfig {
-    /// Node ids of the drives of brake 1 and brake 2 (1..=127, different).
-    pub nodes: [u8; 2],
+    /// Node ids of the drives of brake 1, brake 2, … : 1 to [`super::master::MAX_NODES`] ids,
+    /// each 1..=127, all different. Their count must be the device's brakes: 2 for
+    /// [`super::CanopenDevice::new`] (the planar run), a described device's `[[brake]]`
+    /// count for `hapbrake run --device`.
+    pub nodes: Vec<u8>,
     /// Bus bit rate, bit/s (the SLCAN `Sn` code, and the load report).
     pub bitrate: u32,
     /// Timeout of one SDO request/answer.
@@ -196,12 +203,24 @@ pub struct CanopenConfig {
     pub drive1: DriveOptions,
     /// Settings of the drive of brake 2.
     pub drive2: DriveOptions,
+    /// Settings of the drive of brake 3 (a device of 3 or more brakes).
+    pub drive3: DriveOptions,
+    /// Settings of the drive of brake 4.
+    pub drive4: DriveOptions,
+    /// Settings of the drive of brake 5.
+    pub drive5: DriveOptions,
+    /// Settings of the drive of brake 6.
+    pub drive6: DriveOptions,
+    /// Settings of the drive of brake 7.
+    pub drive7: DriveOptions,
+    /// Settings of the drive of brake 8.
+    pub drive8: DriveOptions,
 }
 
 impl Default for CanopenConfig {
     fn default() -> Self {
         CanopenConfig {
-            nodes: [1, 2],
+            nodes: vec![1, 2],
             bitrate: 1_000_000,
             sdo_timeout: Duration::from_millis(50),
             pdo_timeout: Duration::from_millis(4),
@@ -226,6 +245,12 @@ impl Default for CanopenConfig {
             emcy_errors: Vec::new(),
             drive1: DriveOptions::default(),
             drive2: DriveOptions::default(),
+            drive3: DriveOptions::default(),
+            drive4: DriveOptions::default(),
+            drive5: DriveOptions::default(),
+            drive6: DriveOptions::default(),
+            drive7: DriveOptions::default(),
+            drive8: DriveOptions::default(),
         }
     }
 }
@@ -278,31 +303,61 @@ const TIMEOUT_KEYS: [&str; 6] = [
 
 /// The per-drive keys that are checked, per drive: increments_per_rev,
 /// position_unit_rad, velocity_unit_rad_s.
-const DRIVE_KEYS: [[&str; 3]; 2] = [
-    [
-        "canopen.drive1.increments_per_rev",
-        "canopen.drive1.position_unit_rad",
-        "canopen.drive1.velocity_unit_rad_s",
-    ],
-    [
-        "canopen.drive2.increments_per_rev",
-        "canopen.drive2.position_unit_rad",
-        "canopen.drive2.velocity_unit_rad_s",
-    ],
-];
+const DRIVE_KEYS: [[&str; 3]; super::master::MAX_NODES] = {
+    macro_rules! keys {
+        ($($n:literal),*) => {[$([
+            concat!("canopen.drive", $n, ".increments_per_rev"),
+            concat!("canopen.drive", $n, ".position_unit_rad"),
+            concat!("canopen.drive", $n, ".velocity_unit_rad_s"),
+        ]),*]};
+    }
+    keys!(1, 2, 3, 4, 5, 6, 7, 8)
+};
 
 fn bad(field: &'static str, value: impl Into<Value>, allowed: &'static str) -> Invalid {
     Invalid::new(field, value.into(), allowed)
 }
 
 impl CanopenConfig {
-    /// The options of drive `i` (0 or 1; anything else is drive 2's).
+    /// The options of drive `i` (0 … 7: `canopen.drive1` … `canopen.drive8`; anything
+    /// above is drive 8's).
     pub fn drive(&self, i: usize) -> &DriveOptions {
-        if i == 0 {
-            &self.drive1
-        } else {
-            &self.drive2
+        match i {
+            0 => &self.drive1,
+            1 => &self.drive2,
+            2 => &self.drive3,
+            3 => &self.drive4,
+            4 => &self.drive5,
+            5 => &self.drive6,
+            6 => &self.drive7,
+            _ => &self.drive8,
         }
+    }
+
+    /// Every drive's options, drive 1 first.
+    pub fn drives(&self) -> [&DriveOptions; super::master::MAX_NODES] {
+        core::array::from_fn(|i| self.drive(i))
+    }
+
+    /// The options of the first `N` drives (`canopen.drive1` … `canopen.driveN`), for
+    /// [`super::CanopenDevice::with_nodes`].
+    pub fn drive_options<const N: usize>(&self) -> [DriveOptions; N] {
+        core::array::from_fn(|i| self.drive(i).clone())
+    }
+
+    /// `nodes` as the ids of a master of `N` drives, or the line that says the count
+    /// differs: `brakes` names what has `N` brakes (e.g. "the configuration's [brakes]").
+    pub fn node_ids<const N: usize>(&self, brakes: &str) -> Result<[u8; N], String> {
+        <[u8; N]>::try_from(self.nodes.as_slice()).map_err(|_| {
+            let ids: Vec<String> = self.nodes.iter().map(u8::to_string).collect();
+            let example: Vec<String> = (1..=N).map(|i| i.to_string()).collect();
+            format!(
+                "canopen.nodes = [{}] has {} node id(s), {brakes} {N} brake(s): give one node id per brake, in the brakes' order, e.g. canopen.nodes = [{}] (docs/canopen.md, \"How many nodes\")",
+                ids.join(", "),
+                self.nodes.len(),
+                example.join(", ")
+            )
+        })
     }
 
     /// The EMCY policy of the `emcy_*` keys.
@@ -317,17 +372,39 @@ impl CanopenConfig {
     /// Every bad value, in key order (empty: valid).
     pub fn errors(&self) -> Vec<Invalid> {
         let mut e = Vec::new();
-        for (i, id) in (0u8..).zip(self.nodes) {
+        if !(1..=super::master::MAX_NODES).contains(&self.nodes.len()) {
+            e.push(bad(
+                "canopen.nodes",
+                self.nodes.len() as u64,
+                "1 to 8 node ids (the list's length), one per brake",
+            ));
+        }
+        for (i, &id) in (0u8..).zip(&self.nodes) {
             if !(1..=127).contains(&id) {
                 e.push(bad("canopen.nodes", id, "1 ≤ node id ≤ 127").at(i));
             }
         }
-        if self.nodes[0] == self.nodes[1] {
-            e.push(bad(
-                "canopen.nodes",
-                Value::Pair(self.nodes[0].into(), self.nodes[1].into()),
-                "two different node ids",
-            ));
+        if let [a, b] = self.nodes[..] {
+            if a == b {
+                e.push(bad(
+                    "canopen.nodes",
+                    Value::Pair(a.into(), b.into()),
+                    "two different node ids",
+                ));
+            }
+        } else if let Some((i, &id)) = (0u8..).zip(&self.nodes).find(|(i, id)| {
+            self.nodes
+                .get(..usize::from(*i))
+                .is_some_and(|before| before.contains(id))
+        }) {
+            e.push(
+                bad(
+                    "canopen.nodes",
+                    id,
+                    "different node ids, one drive per brake",
+                )
+                .at(i),
+            );
         }
         if !crate::wire::slcan::BITRATES.contains(&self.bitrate) {
             e.push(bad(
@@ -433,9 +510,7 @@ impl CanopenConfig {
         if self.max_stale_ticks == 0 {
             e.push(bad("canopen.max_stale_ticks", 0u32, "≥ 1"));
         }
-        for (d, [inc_key, pos_key, vel_key]) in
-            [&self.drive1, &self.drive2].into_iter().zip(DRIVE_KEYS)
-        {
+        for (d, [inc_key, pos_key, vel_key]) in self.drives().into_iter().zip(DRIVE_KEYS) {
             match (d.encoder, d.increments_per_rev) {
                 (EncoderResolution::Fixed, None) => e.push(bad(
                     inc_key,
@@ -538,7 +613,7 @@ mod tests {
 
     proptest! {
         #[test]
-        fn validate_never_panics(nodes in any::<[u8; 2]>(), master in any::<u8>(),
+        fn validate_never_panics(nodes in proptest::collection::vec(any::<u8>(), 0..10), master in any::<u8>(),
                                  hb in any::<u16>(), hbt in any::<u16>(), abort in any::<i16>(),
                                  mode in any::<i8>(), inc in proptest::option::of(any::<u32>()),
                                  pos in proptest::option::of(any::<f64>())) {

@@ -130,7 +130,9 @@ struct Node {
     rated_mnm: u32,
     max_permille: u16,
     increments_per_rev: u32,
-    /// rad per position unit.
+    /// rad (a linear drive's: m) per encoder increment.
+    per_inc: f64,
+    /// rad per position unit (m for a linear drive).
     pos_scale: f64,
     /// rad/s per velocity unit.
     vel_scale: f64,
@@ -174,6 +176,11 @@ pub struct CanopenDevice<B: CanBus, const N: usize = 2> {
     pub sync_retries_used: u64,
     /// Heartbeats the host sent.
     pub host_heartbeats: u64,
+    /// Why `configure()` refuses before any frame ([`Self::new`] of a `cfg.nodes` that is
+    /// not 2 ids).
+    refused: Option<String>,
+    /// Drive `i` moves a linear brake ([`Self::set_linear_brakes`]).
+    linear: [bool; N],
 }
 
 /// Whether a heartbeat saying `state`, received `since_start` after the drive's NMT start
@@ -210,10 +217,18 @@ pub struct Feedback<const N: usize> {
 impl<B: CanBus> CanopenDevice<B, 2> {
     /// A device on `bus` with the two drives of `cfg.nodes` (options `cfg.drive1`,
     /// `cfg.drive2`); nothing is sent until `configure()`. `cfg` should have passed
-    /// [`CanopenConfig::validate`]; `configure()` checks it again.
+    /// [`CanopenConfig::validate`]; `configure()` checks it again, and refuses (before any
+    /// frame) a `cfg.nodes` of another length than 2 with
+    /// [`CanopenConfig::node_ids`]'s line.
     pub fn new(bus: B, cfg: CanopenConfig) -> Self {
-        let drives = [cfg.drive1.clone(), cfg.drive2.clone()];
-        Self::with_nodes(bus, cfg.clone(), cfg.nodes, drives)
+        let drives = cfg.drive_options::<2>();
+        let (ids, refused) = match cfg.node_ids::<2>("the planar device (CanopenDevice::new) has") {
+            Ok(ids) => (ids, None),
+            Err(line) => ([0; 2], Some(line)),
+        };
+        let mut dev = Self::with_nodes(bus, cfg, ids, drives);
+        dev.refused = refused;
+        dev
     }
 }
 
@@ -234,6 +249,7 @@ impl<B: CanBus, const N: usize> CanopenDevice<B, N> {
     pub fn with_nodes(bus: B, cfg: CanopenConfig, ids: [u8; N], drives: [DriveOptions; N]) -> Self {
         let nodes = ids.map(|id| Node {
             id,
+            per_inc: 1.0,
             pos_scale: 1.0,
             vel_scale: 1.0,
             ..Node::default()
@@ -258,7 +274,22 @@ impl<B: CanBus, const N: usize> CanopenDevice<B, N> {
             bad_frames: 0,
             sync_retries_used: 0,
             host_heartbeats: 0,
+            refused: None,
+            linear: [false; N],
         }
+    }
+
+    /// Mark the drives of linear brakes (a slider's brake, its encoder counting **per
+    /// metre**: the resolution 0x608F or `increments_per_rev` is increments per m): drive
+    /// `i`'s position and velocity are then m and m/s (an increment is 1/resolution m)
+    /// instead of rad and rad/s (2π/resolution), with `units = "increments"`, or the
+    /// given `position_unit_rad` / `velocity_unit_rad_s` read as m and m/s per unit; the
+    /// angle units of `"si"` and `"factor-group"` are refused for them at configure. The
+    /// drives name no brake kind; the device's description does (docs/devices.md).
+    /// `linear[i]` is drive `i`'s; drives past the slice, and every drive by default,
+    /// are rotary. Call before `configure()`.
+    pub fn set_linear_brakes(&mut self, linear: &[bool]) {
+        self.linear = core::array::from_fn(|i| linear.get(i).copied().unwrap_or(false));
     }
 
     /// The settings.
@@ -574,7 +605,17 @@ impl<B: CanBus, const N: usize> CanopenDevice<B, N> {
     fn unit_scales(&mut self, i: usize, inc: u32) -> Result<(f64, f64), CanopenDeviceError> {
         let node = self.nodes[i].id;
         let d = self.drives[i].clone();
-        let per_inc = std::f64::consts::TAU / f64::from(inc.max(1));
+        let per_inc = if self.linear[i] {
+            1.0 / f64::from(inc.max(1))
+        } else {
+            std::f64::consts::TAU / f64::from(inc.max(1))
+        };
+        if self.linear[i] && matches!(d.units, Units::Si | Units::FactorGroup) {
+            return Err(CanopenDeviceError::Incompatible(format!(
+                "node {node} moves a linear brake (its position in m): canopen.drive{}.units = \"si\" and \"factor-group\" give angles; use \"increments\" (the resolution per m) or \"given\" (position_unit_rad and velocity_unit_rad_s as m and m/s per unit)",
+                i + 1
+            )));
+        }
         Ok(match d.units {
             Units::Increments => (per_inc, per_inc),
             Units::Given => (
@@ -641,6 +682,11 @@ impl<B: CanBus, const N: usize> CanopenDevice<B, N> {
         };
         let inc = self.encoder_resolution(i)?;
         let (pos_scale, vel_scale) = self.unit_scales(i, inc)?;
+        let per_inc = if self.linear[i] {
+            1.0 / f64::from(inc.max(1))
+        } else {
+            std::f64::consts::TAU / f64::from(inc.max(1))
+        };
         let hb = self.cfg.heartbeat_producer_ms;
         self.sdo_write(node, OD_HEARTBEAT_TIME, 0, u32::from(hb), 2)?;
         if self.cfg.host_heartbeat_ms > 0 {
@@ -674,6 +720,7 @@ impl<B: CanBus, const N: usize> CanopenDevice<B, N> {
         n.rated_mnm = rated;
         n.max_permille = max;
         n.increments_per_rev = inc;
+        n.per_inc = per_inc;
         n.pos_scale = pos_scale;
         n.vel_scale = vel_scale;
         Ok(())
@@ -969,6 +1016,9 @@ impl<B: CanBus, const N: usize> CanopenDevice<B, N> {
     fn check_ids(&self) -> Result<(), CanopenDeviceError> {
         let ids = self.node_ids();
         let bad = |why: String| Err(CanopenDeviceError::Config(why));
+        if let Some(line) = &self.refused {
+            return bad(line.clone());
+        }
         if !(1..=MAX_NODES).contains(&N) {
             return bad(format!(
                 "canopen.nodes: {N} nodes; the master takes 1 to {MAX_NODES}"
@@ -1260,8 +1310,7 @@ impl<B: CanBus, const N: usize> CanopenDevice<B, N> {
             // the velocity says it should have moved by more than 2 increments in the
             // time between the two SYNCs (SYNCs closer together, e.g. a loop catching up
             // after a stall, are too close to judge: they neither count nor reset)
-            let per_inc = std::f64::consts::TAU / f64::from(n.increments_per_rev.max(1));
-            let inc_s = v_rad_s / per_inc;
+            let inc_s = v_rad_s / n.per_inc;
             let expected = dt.map_or(0.0, |dt| inc_s.abs() * dt);
             let still = n.prev_position == Some(n.position);
             if self.cfg.velocity_pdo && still && expected > STALE_INCREMENTS {

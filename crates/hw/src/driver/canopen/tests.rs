@@ -569,7 +569,7 @@ fn a_node_that_never_answers_is_named() {
     let mut dev = CanopenDevice::new(
         bus(),
         CanopenConfig {
-            nodes: [1, 9],
+            nodes: vec![1, 9],
             ..cfg()
         },
     );
@@ -1084,4 +1084,88 @@ fn one_and_four_drives_are_a_knob_and_a_planar4_device() {
         .collect();
     assert_eq!(out, [100, -200, 300, -400]);
     Device::<Planar4>::deactivate(&mut p4).unwrap();
+}
+
+/// `new` (the planar device of 2 drives) with a `nodes` list of another length refuses
+/// at configure with the line naming `canopen.nodes` and both counts, before any frame.
+#[test]
+fn new_with_another_count_of_nodes_refuses_before_any_frame() {
+    let mut dev = CanopenDevice::new(
+        bus(),
+        CanopenConfig {
+            nodes: vec![1, 2, 3],
+            ..cfg()
+        },
+    );
+    let e = dev.configure().unwrap_err();
+    assert!(matches!(e, CanopenDeviceError::Config(_)), "{e:?}");
+    let text = e.to_string();
+    assert!(
+        text.contains("canopen.nodes = [1, 2, 3] has 3 node id(s)") && text.contains("2 brake(s)"),
+        "{text}"
+    );
+    assert!(dev.bus().sent.is_empty(), "{:?}", dev.bus().sent);
+}
+
+/// 1 to 8 different ids validate; a repeated id among 3, a ninth id, none: one error
+/// each, naming `canopen.nodes`.
+#[test]
+fn nodes_of_one_to_eight_validate() {
+    let with = |nodes: Vec<u8>| CanopenConfig {
+        nodes,
+        master_node_id: 100,
+        ..CanopenConfig::default()
+    };
+    for n in 1..=8u8 {
+        assert_eq!(with((1..=n).collect()).errors(), vec![], "{n} nodes");
+    }
+    let e = with(vec![4, 5, 4]).validate().unwrap_err();
+    assert_eq!(e.field, "canopen.nodes");
+    assert!(e.to_string().contains("different node ids"), "{e}");
+    let e = with((1..=9).collect()).validate().unwrap_err();
+    assert!(e.to_string().contains("1 to 8 node ids"), "{e}");
+    assert!(with(vec![]).validate().is_err());
+    let e = with(vec![1, 100]).validate().unwrap_err();
+    assert_eq!(e.field, "canopen.master_node_id");
+    // drive 3's options are checked under their own key
+    let mut c = with(vec![1, 2, 3]);
+    c.drive3.encoder = EncoderResolution::Fixed;
+    assert_eq!(
+        c.validate().unwrap_err().field,
+        "canopen.drive3.increments_per_rev"
+    );
+}
+
+/// A linear brake's drive (`set_linear_brakes`: the spatial arm's third) reads in m and
+/// m/s, its resolution per m; the rotary drives beside it keep rad; "si" units (angles)
+/// are refused for it at configure, naming the key.
+#[test]
+fn a_linear_drive_reads_in_metres() {
+    let ids = [1, 2, 3];
+    let mut b = bus_of(ids.map(desc));
+    b.moving = true;
+    let mut dev = n_master(b, cfg(), ids);
+    dev.set_linear_brakes(&[false, false, true]);
+    dev.configure_nodes().unwrap();
+    dev.activate_nodes().unwrap();
+    dev.read_nodes().unwrap();
+    let f = dev.read_nodes().unwrap();
+    // the sim bus moves every shaft at 10 000 increments/s; the resolution is 4096
+    let rotary = 10_000.0 * std::f32::consts::TAU / 4096.0;
+    let linear = 10_000.0 / 4096.0;
+    assert!((f.nodes[0].qdot - rotary).abs() < 1e-3, "{:?}", f.nodes[0]);
+    assert!((f.nodes[1].qdot - rotary).abs() < 1e-3, "{:?}", f.nodes[1]);
+    assert!((f.nodes[2].qdot - linear).abs() < 1e-4, "{:?}", f.nodes[2]);
+    dev.deactivate_nodes().unwrap();
+
+    let mut c = cfg();
+    c.drive3.units = Units::Si;
+    let drives = c.drive_options::<3>();
+    let mut dev = CanopenDevice::with_nodes(bus_of(ids.map(desc)), c, ids, drives);
+    dev.set_linear_brakes(&[false, false, true]);
+    let e = dev.configure_nodes().unwrap_err();
+    assert!(
+        e.to_string().contains("canopen.drive3.units") && e.to_string().contains("linear"),
+        "{e}"
+    );
 }
