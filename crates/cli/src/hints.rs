@@ -50,7 +50,10 @@ impl<T: Link + ?Sized> Link for &mut T {
     }
 }
 
-impl<B: hapbrake_hw::can::CanBus> Link for hapbrake_hw::can::canopen::CanopenDevice<B> {}
+impl<B: hapbrake_hw::can::CanBus, const N: usize> Link
+    for hapbrake_hw::can::canopen::CanopenDevice<B, N>
+{
+}
 
 impl Link for hapbrake_sim::SimDevice {}
 

@@ -22,6 +22,7 @@ pub mod evaluate;
 pub mod hints;
 pub mod plot;
 pub mod probe;
+pub mod reshape;
 pub mod run;
 pub mod run_device;
 pub mod sim_cmd;

@@ -365,6 +365,7 @@ where
             )
         }
         Backend::Can(iface) => {
+            planar_nodes(setup)?;
             let bus = crate::backend::open_socketcan(iface)?;
             let mut dev = hapbrake_hw::can::canopen::CanopenDevice::new(bus, setup.canopen.clone());
             let r = drive_with(
@@ -382,6 +383,7 @@ where
             canopen_warnings(&mut dev, r)
         }
         Backend::Slcan(path) => {
+            planar_nodes(setup)?;
             let c = setup.canopen.clone();
             let bus = crate::backend::open_slcan(
                 path,
@@ -407,6 +409,25 @@ where
     }
 }
 
+/// The planar configuration's drives: `canopen.nodes` must hold its 2 brakes' ids (a list
+/// of another length is valid for a `--device` description of that many brakes); the
+/// line names the key, where it was set and both counts (exit 2, before the bus is opened).
+fn planar_nodes(setup: &Setup) -> Result<(), CliError> {
+    setup
+        .canopen
+        .node_ids::<2>("the configuration's [brakes] describe")
+        .map(drop)
+        .map_err(|line| {
+            CliError::new(
+                ExitCode::Usage,
+                format!(
+                    "{}: {line}; or drive a device of that many brakes with --device FILE (docs/devices.md)",
+                    setup.layers.locate("canopen.nodes")
+                ),
+            )
+        })
+}
+
 /// Refuse a `--log` path that is an input of the run — the configuration file, the
 /// device (`serial:PATH`, `slcan:PATH`), an EDS of `[canopen.driveN]` — whatever
 /// `--force` says, and one that exists unless `--force` (exit 2). Files are compared by
@@ -430,10 +451,7 @@ pub fn check_log_path(args: &RunArgs, setup: &Setup) -> Result<(), CliError> {
         )),
         Backend::Sim | Backend::Can(_) => {}
     }
-    for (i, d) in [&setup.canopen.drive1, &setup.canopen.drive2]
-        .into_iter()
-        .enumerate()
-    {
+    for (i, d) in setup.canopen.drives().into_iter().enumerate() {
         if let Some(e) = &d.eds {
             inputs.push((e.as_path(), format!("the EDS of canopen.drive{}", i + 1)));
         }
@@ -476,8 +494,8 @@ fn install_signal_flag() -> Result<Arc<AtomicBool>, CliError> {
 /// After a CANopen run: each EMCY warning the drives sent (the last 64) as one
 /// `hapbrake: warning:` line on stderr, and their count per drive in the summary
 /// (`emcy_warnings`). Warnings do not stop a run (docs/canopen.md, "EMCY").
-fn canopen_warnings<B: hapbrake_hw::can::CanBus>(
-    dev: &mut hapbrake_hw::can::canopen::CanopenDevice<B>,
+pub(crate) fn canopen_warnings<B: hapbrake_hw::can::CanBus, const N: usize>(
+    dev: &mut hapbrake_hw::can::canopen::CanopenDevice<B, N>,
     r: Result<RunResult, CliError>,
 ) -> Result<RunResult, CliError> {
     let counts = dev.warning_count();
@@ -496,7 +514,7 @@ fn canopen_warnings<B: hapbrake_hw::can::CanBus>(
         );
     }
     r.map(|mut r| {
-        r.summary.emcy_warnings = Some(counts);
+        r.summary.emcy_warnings = Some(counts.to_vec());
         r
     })
 }
@@ -694,7 +712,7 @@ pub struct RunJson {
     pub error: Option<String>,
     /// CANopen backends: the EMCY warnings each drive sent.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub emcy_warnings: Option<[u64; 2]>,
+    pub emcy_warnings: Option<Vec<u64>>,
     /// `--ve`: what the VE's link did (docs/ve.md).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub ve: Option<VeSummary>,

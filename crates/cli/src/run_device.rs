@@ -20,10 +20,18 @@
 //! axes and the columns numbered 1, 2 for the first two brakes, and a device of a third
 //! axis or more brakes appends the axis columns (`z`, `q3`, …: docs/log.md).
 //!
-//! Backends: `sim` (the described device's simulated plant, `hapbrake_sim::plant_device`)
-//! and `serial:PATH` (a board of the description's brake count, protocol 2.0). CANopen
-//! drives of a described device are refused with a line: `[canopen]` describes two
-//! drives.
+//! Backends: `sim` (the described device's simulated plant, `hapbrake_sim::plant_device`),
+//! `serial:PATH` (a board of the description's brake count, protocol 2.0) and
+//! `can:IFACE` / `slcan:PATH`: one CiA 402 drive per brake, `canopen.nodes` their node
+//! ids in the brakes' order (its length must be the description's `[[brake]]` count:
+//! one line and exit 2 before the bus is opened), `[canopen.driveN]` drive N's options.
+//! The master of that many drives (`CanopenDevice<B, N>`, whose `Device` impl is of the
+//! concrete shape of N brakes: 1 `Knob`, 2 `Planar`, 3 `Spatial`, 4 `Planar4`) is seen as
+//! a device of the description's shape through [`crate::reshape::Reshape`], which checks
+//! the brake and axis counts agree (a described device of 2 brakes that is not planar, or
+//! of more than 4, is refused with a line). A linear brake's drive (the spatial arm's
+//! third, the slider's only one) reports m and m/s: its resolution (0x608F or
+//! `increments_per_rev`) is increments per m ([`CanopenDevice::set_linear_brakes`]).
 
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
@@ -32,8 +40,12 @@ use hapbrake_config::schema::DeviceFile;
 use hapbrake_config::{LoopFlags, Setup};
 use hapbrake_core::guard::GuardConfig;
 use hapbrake_core::kinematics::TaskOf;
-use hapbrake_core::shape::Shape;
+use hapbrake_core::shape::{Knob, Planar, Planar4, Shape, Spatial};
 use hapbrake_core::{Controller, Device, Environment, Kinematics, Vector};
+use hapbrake_hw::can::canopen::{CanopenDevice, CanopenDeviceError};
+use hapbrake_hw::can::slcan::SlcanBus;
+use hapbrake_hw::can::socketcan::SocketCanBus;
+use hapbrake_hw::can::CanBus;
 use hapbrake_rt::{
     no_truth, DeviceExpectation, LoopParams, RunConfig, Runner, SafetyLimits, StartError,
 };
@@ -42,6 +54,7 @@ use hapbrake_sim::plant_device::PlantDevice;
 
 use crate::backend::Backend;
 use crate::hints::Link;
+use crate::reshape::Reshape;
 use crate::run::{RunArgs, RunJson, RunResult};
 use crate::{CliError, ExitCode};
 
@@ -61,14 +74,7 @@ pub fn execute(
     tap: Option<hapbrake_rt::Tap>,
 ) -> Result<RunResult, CliError> {
     if matches!(args.backend, Backend::Can(_) | Backend::Slcan(_)) {
-        return Err(CliError::new(
-            ExitCode::Usage,
-            format!(
-                "--device {path} with --backend {}: CANopen drives of a described device are not driven by `hapbrake run` yet ([canopen] describes two drives); use --backend serial:PATH (a board of {} brakes) or sim",
-                args.backend,
-                file.brake.len()
-            ),
-        ));
+        nodes_for(setup, path, file.brake.len())?;
     }
     if setup.rate_hz() != 1000.0 {
         return Err(CliError::new(
@@ -178,10 +184,21 @@ impl RigVisitor for DriveRig<'_> {
                     &self,
                 )
             }
-            Backend::Can(_) | Backend::Slcan(_) => Err(CliError::new(
-                ExitCode::Usage,
-                "CANopen drives of a described device are not driven by `hapbrake run` yet",
-            )),
+            Backend::Can(_) | Backend::Slcan(_) => {
+                let args = (ctrl, deadband, delta_e_nd, tap);
+                match <K::Shape as Shape>::BRAKES {
+                    1 => self.canopen::<1, Knob, _, _>(args),
+                    2 => self.canopen::<2, Planar, _, _>(args),
+                    3 => self.canopen::<3, Spatial, _, _>(args),
+                    4 => self.canopen::<4, Planar4, _, _>(args),
+                    n => Err(CliError::new(
+                        ExitCode::Usage,
+                        format!(
+                            "--device {path}: {n} brakes on CANopen drives: `hapbrake run` drives 1 to 4 (the shapes of 1, 2, 3 and 4 brakes); use --backend serial:PATH or sim"
+                        ),
+                    )),
+                }
+            }
         }
     }
 
@@ -191,6 +208,129 @@ impl RigVisitor for DriveRig<'_> {
             format!("--device {}: {why}", self.path),
         ))
     }
+}
+
+/// What a CANopen run of a described device takes: the controller, the velocity
+/// deadbands, ΔE_nd (J) and the live view's tap.
+type CanopenArgs<K, E> = (
+    Controller<K, E>,
+    <<K as Kinematics>::Shape as Shape>::Joint,
+    f64,
+    Option<hapbrake_rt::Tap>,
+);
+
+impl DriveRig<'_> {
+    /// The loop on the `N` CiA 402 drives of `canopen.nodes` (the master's `Device` is of
+    /// shape `S1`, the description's of `K::Shape`: [`Reshape`] checks they agree before
+    /// the bus is opened), on the backend of the arguments.
+    fn canopen<const N: usize, S1, K, E>(
+        &self,
+        (ctrl, deadband, delta_e_nd, tap): CanopenArgs<K, E>,
+    ) -> Result<RunResult, CliError>
+    where
+        S1: Shape,
+        K: Kinematics,
+        E: Environment<Task = TaskOf<K>>,
+        CanopenDevice<SlcanBus, N>: Device<S1, Error = CanopenDeviceError>,
+        CanopenDevice<SocketCanBus, N>: Device<S1, Error = CanopenDeviceError>,
+    {
+        let path = self.path;
+        Reshape::<(), S1, K::Shape>::compatible().map_err(|why| {
+            CliError::new(
+                ExitCode::Usage,
+                format!(
+                    "--device {path}: {why}: the CANopen master of {N} drives drives a device of {} task axes; use --backend serial:PATH or sim",
+                    S1::DOF
+                ),
+            )
+        })?;
+        let ids = nodes_for(self.setup, path, N)?;
+        let ids: [u8; N] = core::array::from_fn(|i| ids.get(i).copied().unwrap_or(0));
+        let cfg = &self.setup.canopen;
+        match &self.args.backend {
+            Backend::Slcan(port) => {
+                let bus = crate::backend::open_slcan(
+                    port,
+                    cfg.bitrate,
+                    Some(cfg.adapter_timeout),
+                    Some(self.waits.clone()),
+                )?;
+                self.canopen_on::<N, S1, _, K, E>(bus, ids, ctrl, deadband, delta_e_nd, tap)
+            }
+            Backend::Can(iface) => {
+                let bus = crate::backend::open_socketcan(iface)?;
+                self.canopen_on::<N, S1, _, K, E>(bus, ids, ctrl, deadband, delta_e_nd, tap)
+            }
+            Backend::Sim | Backend::Serial(_) => Err(CliError::new(
+                ExitCode::Usage,
+                format!("--device {path}: not a CANopen backend"),
+            )),
+        }
+    }
+
+    /// [`Self::canopen`] on an open bus.
+    #[allow(clippy::too_many_arguments)]
+    fn canopen_on<const N: usize, S1, B, K, E>(
+        &self,
+        bus: B,
+        ids: [u8; N],
+        ctrl: Controller<K, E>,
+        deadband: <K::Shape as Shape>::Joint,
+        delta_e_nd: f64,
+        tap: Option<hapbrake_rt::Tap>,
+    ) -> Result<RunResult, CliError>
+    where
+        S1: Shape,
+        B: CanBus,
+        K: Kinematics,
+        E: Environment<Task = TaskOf<K>>,
+        CanopenDevice<B, N>: Device<S1, Error = CanopenDeviceError>,
+    {
+        let cfg = self.setup.canopen.clone();
+        let drives = cfg.drive_options::<N>();
+        let mut dev = CanopenDevice::<B, N>::with_nodes(bus, cfg, ids, drives);
+        dev.set_linear_brakes(&self.file.kinematics.linear_brakes());
+        let mut dev = Reshape::<_, S1, K::Shape>::new(dev).map_err(|why| {
+            CliError::new(ExitCode::Usage, format!("--device {}: {why}", self.path))
+        })?;
+        // the slcan bus checks the flag in its waits; SocketCAN's waits are short
+        let waits = match self.args.backend {
+            Backend::Slcan(_) => Some(self.waits.clone()),
+            _ => None,
+        };
+        let r = drive(
+            &mut dev,
+            ctrl,
+            deadband,
+            delta_e_nd,
+            self.args.duration,
+            waits,
+            tap,
+            self,
+        );
+        crate::run::canopen_warnings(dev.inner_mut(), r)
+    }
+}
+
+/// `canopen.nodes` for a described device of `brakes` brakes: its ids, or the line that
+/// names the key (where it was set), both counts and what to do (exit 2).
+fn nodes_for(setup: &Setup, path: &str, brakes: usize) -> Result<Vec<u8>, CliError> {
+    let nodes = &setup.canopen.nodes;
+    if nodes.len() == brakes {
+        return Ok(nodes.clone());
+    }
+    let ids: Vec<String> = nodes.iter().map(u8::to_string).collect();
+    let example: Vec<String> = (1..=brakes).map(|i| i.to_string()).collect();
+    Err(CliError::new(
+        ExitCode::Usage,
+        format!(
+            "{}: canopen.nodes = [{}] has {} node id(s), {path} describes {brakes} brake(s) ([[brake]] tables): give one drive's node id per brake, in the brakes' order, e.g. --set canopen.nodes=[{}] (docs/canopen.md, \"How many nodes\")",
+            setup.layers.locate("canopen.nodes"),
+            ids.join(", "),
+            nodes.len(),
+            example.join(", ")
+        ),
+    ))
 }
 
 /// The simulated device, with the `Link` facts of none.

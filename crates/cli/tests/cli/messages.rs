@@ -317,7 +317,7 @@ fn every_key_of_run_print_config_is_documented() {
         let Some((key, _)) = line.strip_prefix("| `").and_then(|r| r.split_once('`')) else {
             continue;
         };
-        for n in ["1", "2"] {
+        for n in 1..=8 {
             documented.insert(key.replace("driveN", &format!("drive{n}")));
         }
     }
