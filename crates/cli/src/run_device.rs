@@ -247,6 +247,7 @@ impl DriveRig<'_> {
         let ids = nodes_for(self.setup, path, N)?;
         let ids: [u8; N] = core::array::from_fn(|i| ids.get(i).copied().unwrap_or(0));
         let cfg = &self.setup.canopen;
+        bus_fits(self.setup, N)?;
         match &self.args.backend {
             Backend::Slcan(port) => {
                 let bus = crate::backend::open_slcan(
@@ -310,6 +311,42 @@ impl DriveRig<'_> {
         );
         crate::run::canopen_warnings(dev.inner_mut(), r)
     }
+}
+
+/// The cycle of `drives` drives fits the bus at the loop rate (`bus_load` ≤ 100 %:
+/// `hapbrake_hw::wire::can::canopen_cycle_load`, worst-case bits), or the line that says
+/// how much it needs and what lowers it (exit 2, before the bus is opened): a cycle that
+/// cannot fit would only end in PDO timeouts. The planar run (2 drives) is not checked
+/// here (its behaviour is unchanged: docs/canopen.md gives its loads).
+fn bus_fits(setup: &Setup, drives: usize) -> Result<(), CliError> {
+    let c = &setup.canopen;
+    let rate = 1.0 / setup.period_s();
+    let load = |velocity_pdo| {
+        hapbrake_hw::wire::can::canopen_cycle_load(drives as u32, c.bitrate, rate, velocity_pdo)
+    };
+    let l = load(c.velocity_pdo);
+    if l.load <= 1.0 {
+        return Ok(());
+    }
+    let without = if c.velocity_pdo {
+        let w = load(false);
+        format!(
+            "set canopen.velocity_pdo = false (the velocity differenced: {:.1} %), ",
+            w.load * 100.0
+        )
+    } else {
+        String::new()
+    };
+    Err(CliError::new(
+        ExitCode::Usage,
+        format!(
+            "canopen: a cycle of {drives} drives ({} frames, {} bits worst case) takes {:.1} % of the bus at canopen.bitrate = {} bit/s and {rate} Hz: {without}raise canopen.bitrate, or use fewer drives (docs/canopen.md, \"Bus load\")",
+            l.frames,
+            l.bits,
+            l.load * 100.0,
+            c.bitrate
+        ),
+    ))
 }
 
 /// `canopen.nodes` for a described device of `brakes` brakes: its ids, or the line that

@@ -38,7 +38,7 @@ fn eds() -> String {
 /// The venv's python, or `None` when it cannot be made: then one line `SKIPPED: <test>:
 /// <why>` on stdout (shown by `.ci/run`'s peer step, which runs this module with
 /// `--nocapture`) and the test passes.
-fn python() -> Option<PathBuf> {
+pub(crate) fn python() -> Option<PathBuf> {
     let test = std::thread::current()
         .name()
         .unwrap_or("peer_canopen")
@@ -74,7 +74,7 @@ impl Drop for KillOnDrop {
 }
 
 /// A Python peer process with its stdout lines.
-struct Peer {
+pub(crate) struct Peer {
     child: Child,
     lines: Receiver<String>,
     seen: Vec<String>,
@@ -179,7 +179,7 @@ fn host(pty: &str, duration: f64, extra: &[&str]) -> Command {
     c
 }
 
-fn start_drives(py: &Path, args: &[&str]) -> (Peer, String) {
+pub(crate) fn start_drives(py: &Path, args: &[&str]) -> (Peer, String) {
     let eds = eds();
     let mut all = vec!["--eds", eds.as_str()];
     all.extend_from_slice(args);

@@ -12,7 +12,17 @@
 //!   time through protocol 2.0;
 //! - `a_board_of_another_count_is_refused`: the knob's description against the arm's
 //!   3-brake board: one line naming both counts, exit 2, no tick;
-//! - `device_run_misuse_is_one_line_and_exit_2`: CANopen, another rate, a missing file.
+//! - `a_described_device_runs_on_python_canopen_drives`: the knob and the spatial arm on
+//!   1 and 3 CiA 402 drives of the Python `canopen` library (an independent peer,
+//!   `tests/peer/drive402.py`, behind an SLCAN adapter on a pty), `--backend slcan:PTY
+//!   --set canopen.nodes=[…]`: the run completes, the device reports the description's
+//!   brakes, the log has the device's columns, each shaft turns (or the slider slides)
+//!   at the peer's hand velocity in rad/s (m/s for the linear brake: its resolution per
+//!   m); a `canopen.nodes` of another count, and PTER's 4 drives whose cycle does not
+//!   fit the bus at 1 kHz, are one line each (both counts; the load and the way out),
+//!   exit 2, before the adapter is opened;
+//! - `device_run_misuse_is_one_line_and_exit_2`: a CANopen node count that is not the
+//!   description's brakes, another rate, a missing file.
 
 use std::time::Duration;
 
@@ -258,14 +268,190 @@ fn a_board_of_another_count_is_refused() {
     assert_eq!(o.ticks(), 0);
 }
 
+/// The settings of a Python drive on a shared machine (`peer_canopen::host`'s): its
+/// answers take ~1 ms, sometimes 10.
+const PEER_SETS: [&str; 5] = [
+    "canopen.pdo_timeout_ms=100",
+    "canopen.host_heartbeat_timeout_ms=300",
+    "canopen.sdo_timeout_ms=1000",
+    "canopen.heartbeat_timeout_ms=2000",
+    "loop.max_consecutive_misses=1000000",
+];
+
+/// A description on the Python drives: (its file, the peer's arguments, the run's `--set`s,
+/// each brake's expected velocity, rad/s or m/s).
+type PeerCase = (&'static str, Vec<&'static str>, Vec<&'static str>, Vec<f64>);
+
+#[test]
+fn a_described_device_runs_on_python_canopen_drives() {
+    let Some(py) = crate::peer_canopen::python() else {
+        return;
+    };
+    let _one = one_at_a_time();
+    let tau = std::f64::consts::TAU;
+    let cases: [PeerCase; 2] = [
+        (
+            "knob.toml",
+            // 4096 increments per revolution (the knob's counts_per_unit), 565 mN·m
+            vec![
+                "--nodes",
+                "1",
+                "--increments",
+                "4096",
+                "--hand=300",
+                "--start=0",
+            ],
+            vec!["canopen.nodes=[1]"],
+            vec![300.0 * tau / 4096.0],
+        ),
+        (
+            "spatial.toml",
+            // 30 N·m rated (the arm's 5 N·m and the slider's 30 N within it); the
+            // slider's drive counts 200000 per m (fixed: the peer's 0x608F is 16384)
+            vec![
+                "--nodes",
+                "4,5,6",
+                "--increments",
+                "16384",
+                "--rated-mnm",
+                "30000",
+                "--hand=500,-500,2000",
+                "--start=0,0,0",
+            ],
+            vec![
+                "canopen.nodes=[4, 5, 6]",
+                "canopen.drive3.encoder=\"fixed\"",
+                "canopen.drive3.increments_per_rev=200000",
+            ],
+            vec![
+                500.0 * tau / 16384.0,
+                -500.0 * tau / 16384.0,
+                2000.0 / 200000.0,
+            ],
+        ),
+    ];
+    for (file, drives, sets, velocity) in cases {
+        let path = config(file);
+        let m = velocity.len();
+        let (peer, pty) = crate::peer_canopen::start_drives(&py, &drives);
+        let dir = temp_dir("run-device-canopen");
+        let log = dir.path().join("log.csv");
+        let mut extra = vec!["--duration", "1.5"];
+        for s in PEER_SETS.iter().chain(&sets) {
+            extra.extend(["--set", s]);
+        }
+        let o = Bounded::spawn(
+            device_cmd(&path, &format!("slcan:{pty}"), &log, &extra),
+            "run-device-canopen",
+        )
+        .wait(Duration::from_secs(60));
+        drop(peer);
+        o.expect(0, "completed");
+        assert!(o.ticks() >= 1400, "{file}: {} ticks", o.ticks());
+        let dev = &o.json["device"];
+        assert_eq!(dev["brakes"].as_u64(), Some(m as u64), "{file}: {dev}");
+        assert_eq!(dev["protocol_version"].as_u64(), Some(402), "{file}");
+        assert_eq!(
+            o.json["emcy_warnings"].as_array().map(Vec::len),
+            Some(m),
+            "{file}: one EMCY count per drive"
+        );
+        let (header, rows) = read_log(&log);
+        assert_eq!(rows.len() as u64, o.ticks(), "{file}");
+        for i in 1..=m {
+            let (q, qdot) = (
+                col(&header, &format!("q{i}")).unwrap(),
+                col(&header, &format!("qdot{i}")).unwrap(),
+            );
+            assert!(col(&header, &format!("tau{i}")).is_some(), "{file}: tau{i}");
+            let last = rows.last().unwrap();
+            let v: f64 = last[qdot].parse().unwrap();
+            let want = velocity[i - 1];
+            // the peer's shaft moves at its hand velocity while released (trunc. inc/s)
+            assert!(
+                (v - want).abs() <= want.abs() * 0.01,
+                "{file}: qdot{i} = {v}, the peer's hand {want}"
+            );
+            let moved: f64 = last[q].parse::<f64>().unwrap() - rows[0][q].parse::<f64>().unwrap();
+            assert!(
+                moved * want > 0.0 && moved.abs() > want.abs() * 0.5,
+                "{file}: q{i} moved {moved} in 1.5 s at {want}"
+            );
+        }
+        if m == 3 {
+            assert!(col(&header, "z").is_some() && col(&header, "q3").is_some());
+        }
+    }
+    // another count: one line naming canopen.nodes and both counts, exit 2, no adapter
+    // opened (the path does not exist)
+    let dir = temp_dir("run-device-canopen-count");
+    let o = std::process::Command::new(hapbrake_bin())
+        .args(["run", "--device", &config("spatial.toml"), "--no-rt"])
+        .args(["--backend", "slcan:/no/such/adapter", "--duration", "0.5"])
+        .args(["--set", "canopen.nodes=[1, 2]"])
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "one line: {err}");
+    assert!(
+        err.contains("--set canopen.nodes=[1, 2]: canopen.nodes = [1, 2] has 2 node id(s)")
+            && err.contains("describes 3 brake(s)")
+            && err.contains("canopen.nodes=[1, 2, 3]"),
+        "{err}"
+    );
+    // PTER's 4 drives do not fit a 1 Mbit/s bus at 1 kHz with TPDO2 (127.5 %): one line
+    // with the load and the way out, exit 2, before the adapter; without TPDO2 (89.5 %)
+    // the run goes on to open it (exit 3: no such adapter)
+    let pter = |extra: &[&str]| {
+        std::process::Command::new(hapbrake_bin())
+            .args(["run", "--device", &config("pter.toml"), "--no-rt"])
+            .args(["--backend", "slcan:/no/such/adapter", "--duration", "0.5"])
+            .args(["--set", "canopen.nodes=[1, 2, 3, 4]"])
+            .args(extra)
+            .current_dir(dir.path())
+            .output()
+            .unwrap()
+    };
+    let o = pter(&[]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "one line: {err}");
+    assert!(
+        err.contains("a cycle of 4 drives (13 frames, 1275 bits worst case) takes 127.5 %")
+            && err.contains("canopen.velocity_pdo = false (the velocity differenced: 89.5 %)"),
+        "{err}"
+    );
+    let o = pter(&["--set", "canopen.velocity_pdo=false"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(3), "{err}");
+    assert!(err.contains("slcan:/no/such/adapter"), "{err}");
+    // the planar configuration's drives are its 2 brakes': 3 ids loaded, refused by the run
+    let o = std::process::Command::new(hapbrake_bin())
+        .args(["run", "--no-rt", "--backend", "slcan:/no/such/adapter"])
+        .args(["--set", "canopen.nodes=[1, 2, 3]"])
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "one line: {err}");
+    assert!(
+        err.contains("--set canopen.nodes=[1, 2, 3]: canopen.nodes = [1, 2, 3] has 3 node id(s), the configuration's [brakes] describe 2 brake(s)"),
+        "{err}"
+    );
+}
+
 #[test]
 fn device_run_misuse_is_one_line_and_exit_2() {
     let knob = config("knob.toml");
     let dir = temp_dir("run-device-misuse");
     for (args, want) in [
         (
+            // the default nodes [1, 2] for the knob's one brake, before /dev/null is opened
             vec!["--backend", "slcan:/dev/null"],
-            "CANopen drives of a described device are not driven",
+            "canopen.nodes = [1, 2] has 2 node id(s), ",
         ),
         (
             vec!["--set", "controller.rate_hz=500"],

@@ -346,7 +346,7 @@ impl CanopenConfig {
     }
 
     /// `nodes` as the ids of a master of `N` drives, or the line that says the count
-    /// differs: `brakes` names what has `N` brakes (e.g. "the configuration's [brakes]").
+    /// differs: `brakes` names what has `N` brakes (e.g. "the configuration's `[brakes]` describe").
     pub fn node_ids<const N: usize>(&self, brakes: &str) -> Result<[u8; N], String> {
         <[u8; N]>::try_from(self.nodes.as_slice()).map_err(|_| {
             let ids: Vec<String> = self.nodes.iter().map(u8::to_string).collect();
