@@ -15,9 +15,9 @@
 //! of bus time at 1 Mbit/s: so `pdo_timeout_ms = 4`, counted from the SYNC's sending (1 ms
 //! USB out + 0.25 ms RPDOs and SYNC + 0.3 ms drive + 0.42 ms TPDOs + 1 ms USB in = 3.0 ms,
 //! rounded up; the host's own stalls do not count, [`crate::driver::wait`]). The bus part
-//! grows with the drives (≈ 0.083 ms of RPDO and 0.21 ms of TPDOs per drive at 1 Mbit/s):
-//! 3.3 ms for 3 drives, 3.6 ms for 4, 3.85 ms for 5, so the one default of 4 ms holds for
-//! 1 to 5 drives; 6 to 8 drives need ≥ 4.1 / 4.4 / 4.7 ms (and more than one 1 kHz period of
+//! grows with the drives (0.095 ms of RPDO1 and 0.21 ms of TPDOs per drive at 1 Mbit/s):
+//! 3.3 ms for 3 drives, 3.6 ms for 4, 3.9 ms for 5, so the one default of 4 ms holds for
+//! 1 to 5 drives; 6 to 8 drives need 4.2 / 4.5 / 4.8 ms (and more than one 1 kHz period of
 //! bus time: a lower rate or `velocity_pdo = false`), which docs/canopen.md says. `sdo_timeout_ms =
 //! 50` (10× a slow drive's SDO answer, short enough that a wrong node id is named within
 //! a fraction of a second), `host_heartbeat_ms = 20` with the drives' consumer timeout
