@@ -198,13 +198,23 @@ fn a_described_device_runs_on_its_board() {
                 &path,
                 &format!("serial:{pty}"),
                 &log,
-                // missed deadlines are counted, not fatal: the row is about the board and
-                // the loop's shape, not real-time performance on a shared machine
+                // the board HIL's host settings (firmware/board/tools/boardlink.py): a late
+                // feedback waited for, missed deadlines counted, not fatal — the row is
+                // about the board and the loop's shape, not real-time performance on a
+                // shared machine (at load 2.6: 10 missed deadlines in a row, and a 4 ms
+                // reply timeout, with the shipped settings)
                 &[
                     "--duration",
                     "2",
                     "--controller",
                     "bounded",
+                    "--no-spin",
+                    "--set",
+                    "serial.reply_timeout_ms=49",
+                    "--set",
+                    "serial.watchdog_ms=100",
+                    "--set",
+                    "serial.max_blind_ms=100",
                     "--set",
                     "loop.max_consecutive_misses=1000000",
                 ],
