@@ -24,7 +24,6 @@ pub mod plot;
 pub mod probe;
 pub mod reshape;
 pub mod run;
-pub mod run_device;
 pub mod sim_cmd;
 pub mod sweep;
 pub mod ve;

@@ -95,9 +95,11 @@ pub use control::{
     Schedule, StallPolicy,
 };
 pub use input::{NoInput, TickInput};
-pub use runner::{ClockKind, DeviceExpectation, RunConfig, RunReport, Runner, StartError};
+pub use runner::{ClockKind, RunConfig, RunReport, Runner, StartError};
 pub use safety::{Fault, Phase, SafetyLimits, SafetyMonitor};
-pub use session::{check_device, run_session, run_session_with, SessionReport, State};
+pub use session::{
+    check_device, run_session, run_session_with, DeviceExpectation, SessionReport, State,
+};
 pub use stats::{Histogram, Percentiles, Quantiles, TimingStats};
 pub use summary::RunSummary;
 pub use telemetry::{

@@ -37,7 +37,7 @@ use crate::clock::{MockClock, MonotonicClock, NaiveSleepClock};
 use crate::control::LoopParams;
 use crate::input::{NoInput, TickInput};
 use crate::sched::{self, RtGuard, RtRequest, RtStatus};
-use crate::session::{check_device, run_session_with, SessionReport};
+use crate::session::{check_device, run_session_with, DeviceExpectation, SessionReport};
 use crate::stats::TimingStats;
 use crate::telemetry::{
     self, CapacityError, LogProgress, LogSink, LoggerOptions, LoggerReport, TelemetryTx,
@@ -76,34 +76,6 @@ pub enum ClockKind {
     /// time advances with the loop's ticks (the simulator: `hapbrake run --lockstep`),
     /// never for hardware.
     Lockstep,
-}
-
-/// What the device must match (from the configuration's `[brakes]` and `[encoders]`, or a
-/// device description's `[[brake]]` tables): one entry per brake, the count the device
-/// must have.
-#[derive(Clone, Debug, PartialEq)]
-pub struct DeviceExpectation {
-    /// The configured brake torque limits, N·m (N for a linear brake); the device's must
-    /// not be lower.
-    pub torque_limit: Vec<f64>,
-    /// The configured encoder resolutions, counts/rev (per m for a linear brake; a device
-    /// reporting 0 is not checked).
-    pub counts_per_rev: Vec<u32>,
-    /// The device description the values come from (its path, for the messages), `None`
-    /// for the configuration's planar `[brakes]` and `[encoders]`.
-    pub description: Option<String>,
-}
-
-impl DeviceExpectation {
-    /// The paper's planar device's expectation: two brakes from `[brakes]` and
-    /// `[encoders]`.
-    pub fn planar(torque_limit: [f64; 2], counts_per_rev: [u32; 2]) -> Self {
-        DeviceExpectation {
-            torque_limit: torque_limit.to_vec(),
-            counts_per_rev: counts_per_rev.to_vec(),
-            description: None,
-        }
-    }
 }
 
 /// Everything a run needs besides the device and the controller.

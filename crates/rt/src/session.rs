@@ -23,7 +23,6 @@ use hapbrake_record::SimColumns;
 use crate::clock::Clock;
 use crate::control::{run_loop_with, ExitReason, LoopOutcome, LoopParams};
 use crate::input::{NoInput, TickInput};
-use crate::runner::DeviceExpectation;
 use crate::safety::{Fault, Phase};
 use crate::stats::TimingStats;
 use crate::telemetry::TelemetryTx;
@@ -215,6 +214,34 @@ where
         State::Deactivated
     };
     r
+}
+
+/// What the device must match (from the configuration's `[brakes]` and `[encoders]`, or a
+/// device description's `[[brake]]` tables): one entry per brake, the count the device
+/// must have.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DeviceExpectation {
+    /// The configured brake torque limits, N·m (N for a linear brake); the device's must
+    /// not be lower.
+    pub torque_limit: Vec<f64>,
+    /// The configured encoder resolutions, counts/rev (per m for a linear brake; a device
+    /// reporting 0 is not checked).
+    pub counts_per_rev: Vec<u32>,
+    /// The device description the values come from (its path, for the messages), `None`
+    /// for the configuration's planar `[brakes]` and `[encoders]`.
+    pub description: Option<String>,
+}
+
+impl DeviceExpectation {
+    /// The paper's planar device's expectation: two brakes from `[brakes]` and
+    /// `[encoders]`.
+    pub fn planar(torque_limit: [f64; 2], counts_per_rev: [u32; 2]) -> Self {
+        DeviceExpectation {
+            torque_limit: torque_limit.to_vec(),
+            counts_per_rev: counts_per_rev.to_vec(),
+            description: None,
+        }
+    }
 }
 
 /// Compare a device's self-description with the configured brakes and encoders

@@ -124,11 +124,14 @@ impl EmcyPolicy {
     }
 }
 
+/// The most drives one master drives: `canopen.nodes` takes 1 to 8 ids.
+pub const MAX_NODES: usize = 8;
+
 /// Settings of a [`super::CanopenDevice`] (the `[canopen]` section). See the module
 /// docs for the defaults' grounds, docs/canopen.md for every key.
 #[derive(Clone, Debug, PartialEq)]
 pub struct CanopenConfig {
-    /// Node ids of the drives of brake 1, brake 2, … : 1 to [`super::master::MAX_NODES`] ids,
+    /// Node ids of the drives of brake 1, brake 2, … : 1 to [`MAX_NODES`] ids,
     /// each 1..=127, all different. Their count must be the device's brakes: 2 for
     /// [`super::CanopenDevice::new`] (the planar run), a described device's `[[brake]]`
     /// count for `hapbrake run --device`.
@@ -303,7 +306,7 @@ const TIMEOUT_KEYS: [&str; 6] = [
 
 /// The per-drive keys that are checked, per drive: increments_per_rev,
 /// position_unit_rad, velocity_unit_rad_s.
-const DRIVE_KEYS: [[&str; 3]; super::master::MAX_NODES] = {
+const DRIVE_KEYS: [[&str; 3]; MAX_NODES] = {
     macro_rules! keys {
         ($($n:literal),*) => {[$([
             concat!("canopen.drive", $n, ".increments_per_rev"),
@@ -335,7 +338,7 @@ impl CanopenConfig {
     }
 
     /// Every drive's options, drive 1 first.
-    pub fn drives(&self) -> [&DriveOptions; super::master::MAX_NODES] {
+    pub fn drives(&self) -> [&DriveOptions; MAX_NODES] {
         core::array::from_fn(|i| self.drive(i))
     }
 
@@ -372,7 +375,7 @@ impl CanopenConfig {
     /// Every bad value, in key order (empty: valid).
     pub fn errors(&self) -> Vec<Invalid> {
         let mut e = Vec::new();
-        if !(1..=super::master::MAX_NODES).contains(&self.nodes.len()) {
+        if !(1..=MAX_NODES).contains(&self.nodes.len()) {
             e.push(bad(
                 "canopen.nodes",
                 self.nodes.len() as u64,

@@ -191,8 +191,9 @@ pub fn sent_before_start(state: NmtState, since_start: Option<Duration>, window:
     state == NmtState::PreOperational && since_start.is_some_and(|t| t < window)
 }
 
-/// The most drives one master drives (`canopen.nodes` takes 1 to 8 ids).
-pub const MAX_NODES: usize = 8;
+/// The most drives one master drives (`canopen.nodes` takes 1 to 8 ids): the
+/// configuration's bound ([`super::config::MAX_NODES`]).
+pub use super::config::MAX_NODES;
 
 /// Feedback of one drive from one SYNC ([`CanopenDevice::read_nodes`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]

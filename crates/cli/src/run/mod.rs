@@ -23,6 +23,8 @@
 //! 6. print the summary (`--json`: one JSON object on stdout, its keys in docs/cli.md),
 //!    exit with the code of the reason (docs/cli.md, "Exit codes").
 
+pub mod device;
+
 use std::fmt::Display;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
@@ -284,7 +286,7 @@ pub fn execute_with(
     let ctrl = match target {
         Target::Planar(ctrl) => ctrl,
         Target::Described(path, file) => {
-            return crate::run_device::execute(args, &setup, &path, &file, &stop, waits, tap)
+            return device::execute(args, &setup, &path, &file, &stop, waits, tap)
         }
     };
     match crate::ve::start(&setup, &stop)? {
