@@ -57,6 +57,8 @@ impl<B: hapbrake_hw::can::CanBus, const N: usize> Link
 
 impl Link for hapbrake_sim::SimDevice {}
 
+impl<S: hapbrake_core::shape::Shape> Link for hapbrake_sim::plant_device::PlantDevice<S> {}
+
 use nix::errno::Errno;
 
 /// The OS error (as `nix`'s [`Errno`]) and the kind of the first I/O error in `e`'s chain

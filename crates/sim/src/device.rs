@@ -72,15 +72,15 @@ impl Device for SimDevice {
     fn configure(&mut self) -> Result<DeviceInfo, SimError> {
         self.configured = true;
         let m = self.sim.model();
+        let (counts_per_rev, torque_limit) = DeviceInfo::per_brake(
+            &m.counts_per_rev,
+            &[m.torque_limit_n_m[0] as f32, m.torque_limit_n_m[1] as f32],
+        );
         Ok(DeviceInfo {
             protocol_version: 1,
             brakes: 2,
-            counts_per_rev: DeviceInfo::per_brake(&m.counts_per_rev, &[]).0,
-            torque_limit: DeviceInfo::per_brake(
-                &[],
-                &[m.torque_limit_n_m[0] as f32, m.torque_limit_n_m[1] as f32],
-            )
-            .1,
+            counts_per_rev,
+            torque_limit,
             sensors: hapbrake_core::SensorSet {
                 hand_torque: m.hand_torque_sensor,
                 hand_force: m.hand_force_sensor,

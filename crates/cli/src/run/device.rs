@@ -37,7 +37,7 @@ use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 
 use hapbrake_config::schema::DeviceFile;
-use hapbrake_config::{LoopFlags, Setup};
+use hapbrake_config::Setup;
 use hapbrake_core::guard::GuardConfig;
 use hapbrake_core::kinematics::TaskOf;
 use hapbrake_core::shape::{Knob, Planar, Planar4, Shape, Spatial};
@@ -46,16 +46,14 @@ use hapbrake_hw::can::canopen::{CanopenDevice, CanopenDeviceError};
 use hapbrake_hw::can::slcan::SlcanBus;
 use hapbrake_hw::can::socketcan::SocketCanBus;
 use hapbrake_hw::can::CanBus;
-use hapbrake_rt::{
-    no_truth, DeviceExpectation, LoopParams, RunConfig, Runner, SafetyLimits, StartError,
-};
+use hapbrake_rt::{no_truth, DeviceExpectation, LoopParams, RunConfig, SafetyLimits};
 use hapbrake_sim::device_population::{rig, Rig, RigVisitor};
 use hapbrake_sim::plant_device::PlantDevice;
 
 use crate::backend::Backend;
 use crate::hints::Link;
 use crate::reshape::Reshape;
-use crate::run::{RunArgs, RunJson, RunResult};
+use crate::run::{RunArgs, RunResult};
 use crate::{CliError, ExitCode};
 
 /// The default duration on the simulated device, s: the scenario's approach, press and
@@ -150,16 +148,7 @@ impl RigVisitor for DriveRig<'_> {
                 let dev = PlantDevice::<K::Shape>::new(plant, counts)
                     .map_err(|e| CliError::new(ExitCode::Usage, format!("--device {path}: {e}")))?;
                 let duration = self.args.duration.or(Some(SIM_DURATION_S));
-                drive(
-                    Sim(dev),
-                    ctrl,
-                    deadband,
-                    delta_e_nd,
-                    duration,
-                    None,
-                    tap,
-                    &self,
-                )
+                drive(dev, ctrl, deadband, delta_e_nd, duration, None, tap, &self)
             }
             Backend::Serial(port) => {
                 let mut dev = hapbrake_hw::serial::SerialDevice::<K::Shape>::open(
@@ -370,30 +359,6 @@ fn nodes_for(setup: &Setup, path: &str, brakes: usize) -> Result<Vec<u8>, CliErr
     ))
 }
 
-/// The simulated device, with the `Link` facts of none.
-struct Sim<S: Shape>(PlantDevice<S>);
-
-impl<S: Shape> Device<S> for Sim<S> {
-    type Error = hapbrake_sim::SimError;
-    fn configure(&mut self) -> Result<hapbrake_core::DeviceInfo, Self::Error> {
-        self.0.configure()
-    }
-    fn activate(&mut self) -> Result<(), Self::Error> {
-        self.0.activate()
-    }
-    fn read(&mut self) -> Result<hapbrake_core::Sensors<S>, Self::Error> {
-        self.0.read()
-    }
-    fn write(&mut self, c: &hapbrake_core::BrakeCommand<S::Joint>) -> Result<(), Self::Error> {
-        self.0.write(c)
-    }
-    fn deactivate(&mut self) -> Result<(), Self::Error> {
-        Device::<S>::deactivate(&mut self.0)
-    }
-}
-
-impl<S: Shape> Link for Sim<S> {}
-
 /// The planar run configuration's loop for a device of shape `S`: the same period,
 /// ticks, schedule, stall policy and log settings; the guard's mode and thresholds with
 /// the device's deadbands; the jump, speed and deadline bounds; the description's
@@ -466,14 +431,13 @@ where
     let (args, setup) = (ctx.args, ctx.setup);
     let rt = setup.realtime("hapbrake run")?;
     let log = crate::run::create_log(args)?;
-    let flags = LoopFlags {
-        no_rt: args.no_rt,
-        no_spin: args.no_spin,
-        naive_sleep: args.naive_sleep,
-        lockstep: args.lockstep,
-        lockstep_device: args.backend == Backend::Sim,
-    };
-    let planar = setup.run_config("hapbrake run", flags, duration_s, log, wait_interrupt)?;
+    let planar = setup.run_config(
+        "hapbrake run",
+        crate::run::loop_flags(args),
+        duration_s,
+        log,
+        wait_interrupt,
+    )?;
     let expect = DeviceExpectation {
         torque_limit: ctx.file.brake.iter().map(|b| b.torque_limit).collect(),
         counts_per_rev: ctx.file.brake.iter().map(|b| b.counts_per_unit).collect(),
@@ -481,52 +445,19 @@ where
     };
     let mut config = shaped::<S>(planar, deadband, ctx.file.workspace.as_ref(), expect);
     config.tap = tap;
-    let runner = Runner::start(config).map_err(|e| match e {
-        StartError::Buffer(b) => {
-            CliError::new(ExitCode::Usage, format!("{}: {b}", setup.layers.base()))
-        }
-        StartError::Logger(_) => CliError::new(ExitCode::Failure, e),
-    })?;
-    for w in runner.warnings() {
-        eprintln!("hapbrake: warning: {w}");
-    }
+    let runner = crate::run::start_runner(config, setup)?;
     let report = runner.run(&mut dev, &mut ctrl, ctx.stop, no_truth);
-    let (code, message) = crate::run::outcome_message(&report, args, dev.link_facts());
-    let mut exit = code;
-    let mut message = message;
-    let log_path = args.log.as_ref().map(|p| p.display().to_string());
-    if let Some(m) = report.log_message(log_path.as_deref().unwrap_or_default(), rt.on_log_error) {
-        if exit == ExitCode::Success {
-            exit = ExitCode::Failure;
-        }
-        message = Some(match message {
-            Some(prev) => format!("{prev}; {m}"),
-            None => m,
-        });
-    }
-    let layers = &setup.layers;
-    let summary = RunJson {
-        backend: args.backend.to_string(),
-        config: layers.base().to_string(),
-        overlays: layers.overlays().iter().map(ToString::to_string).collect(),
-        sets: layers.overrides().iter().map(ToString::to_string).collect(),
-        controller: setup.controller.kind.as_str(),
-        rate_hz: setup.rate_hz(),
-        delta_e_nd: f64::from(delta_e_nd as f32),
-        ve_rate_hz: setup.ve_rate_hz(),
-        duration_s,
-        run: report.summary(),
-        log: log_path,
-        exit_code: exit.code(),
-        error: message.clone(),
-        emcy_warnings: None,
-        ve: None,
-        device_file: Some(ctx.path.to_string()),
-    };
-    Ok(RunResult {
-        code: exit,
-        line: report.summary().to_string(),
-        summary,
-        message,
-    })
+    Ok(crate::run::finish(
+        &report,
+        args,
+        setup,
+        dev.link_facts(),
+        rt.on_log_error,
+        crate::run::Reported {
+            delta_e_nd: f64::from(delta_e_nd as f32),
+            duration_s,
+            ve: None,
+            device_file: Some(ctx.path.to_string()),
+        },
+    ))
 }

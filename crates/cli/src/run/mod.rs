@@ -582,22 +582,59 @@ where
     A: Attachment<E>,
 {
     let rt = setup.realtime("hapbrake run")?;
-    let rate_hz = setup.rate_hz();
     let log = create_log(args)?;
-    let flags = LoopFlags {
-        no_rt: args.no_rt,
-        no_spin: args.no_spin,
-        naive_sleep: args.naive_sleep,
-        lockstep: args.lockstep,
-        lockstep_device: args.backend == Backend::Sim,
-    };
-    let mut config = setup.run_config("hapbrake run", flags, duration_s, log, wait_interrupt)?;
+    let mut config = setup.run_config(
+        "hapbrake run",
+        loop_flags(args),
+        duration_s,
+        log,
+        wait_interrupt,
+    )?;
     let ve_tap = attached.tap();
     if ve_tap.is_some() {
         // the VE's scene: the log gets the scene columns
         config.scene_log = true;
     }
     config.tap = hapbrake_rt::telemetry::join_taps(tap, ve_tap);
+    let runner = start_runner(config, setup)?;
+    let report = runner.run_with(&mut dev, &mut ctrl, stop, truth, attached);
+    let ve = attached.summary();
+    if let Some(w) = ve.as_ref().and_then(VeSummary::warning) {
+        eprintln!("hapbrake: warning: {w}");
+    }
+    Ok(finish(
+        &report,
+        args,
+        setup,
+        dev.link_facts(),
+        rt.on_log_error,
+        Reported {
+            delta_e_nd: setup.delta_e_nd_j,
+            duration_s,
+            ve,
+            device_file: None,
+        },
+    ))
+}
+
+/// The loop's flags from the command line.
+pub(crate) fn loop_flags(args: &RunArgs) -> LoopFlags {
+    LoopFlags {
+        no_rt: args.no_rt,
+        no_spin: args.no_spin,
+        naive_sleep: args.naive_sleep,
+        lockstep: args.lockstep,
+        lockstep_device: args.backend == Backend::Sim,
+    }
+}
+
+/// The runner of `config`: its ring buffer (one too large for the machine is
+/// `setup`'s error, exit 2), the logger, the real-time requests — one warning line for
+/// each the system refused.
+pub(crate) fn start_runner<S: hapbrake_core::shape::Shape>(
+    config: hapbrake_rt::RunConfig<S>,
+    setup: &Setup,
+) -> Result<Runner<S>, CliError> {
     let runner = Runner::start(config).map_err(|e| match e {
         StartError::Buffer(b) => {
             CliError::new(ExitCode::Usage, format!("{}: {b}", setup.layers.base()))
@@ -607,17 +644,34 @@ where
     for w in runner.warnings() {
         eprintln!("hapbrake: warning: {w}");
     }
-    let report = runner.run_with(&mut dev, &mut ctrl, stop, truth, attached);
-    let ve = attached.summary();
-    if let Some(w) = ve.as_ref().and_then(VeSummary::warning) {
-        eprintln!("hapbrake: warning: {w}");
-    }
+    Ok(runner)
+}
 
-    let (code, message) = outcome_message(&report, args, dev.link_facts());
-    let mut exit = code;
-    let mut message = message;
+/// What a run's summary says beside the runtime's report and the configuration.
+pub(crate) struct Reported {
+    /// ΔE_nd the controller used, J.
+    pub delta_e_nd: f64,
+    /// The requested duration, s.
+    pub duration_s: Option<f64>,
+    /// `--ve`: the VE link's counts.
+    pub ve: Option<VeSummary>,
+    /// `--device FILE`: the description's path.
+    pub device_file: Option<String>,
+}
+
+/// A finished run's result: its exit code and one-line reason (a failed log turns a
+/// completed run into a failure), the `--json` object and the summary line.
+pub(crate) fn finish<E: Display, S: hapbrake_core::shape::Shape>(
+    report: &RunReport<E, S>,
+    args: &RunArgs,
+    setup: &Setup,
+    link: LinkFacts,
+    on_log_error: hapbrake_rt::OnLogError,
+    r: Reported,
+) -> RunResult {
+    let (mut exit, mut message) = outcome_message(report, args, link);
     let log_path = args.log.as_ref().map(|p| p.display().to_string());
-    if let Some(m) = report.log_message(log_path.as_deref().unwrap_or_default(), rt.on_log_error) {
+    if let Some(m) = report.log_message(log_path.as_deref().unwrap_or_default(), on_log_error) {
         if exit == ExitCode::Success {
             exit = ExitCode::Failure;
         }
@@ -633,24 +687,24 @@ where
         overlays: layers.overlays().iter().map(ToString::to_string).collect(),
         sets: layers.overrides().iter().map(ToString::to_string).collect(),
         controller: setup.controller.kind.as_str(),
-        rate_hz,
-        delta_e_nd: setup.delta_e_nd_j,
+        rate_hz: setup.rate_hz(),
+        delta_e_nd: r.delta_e_nd,
         ve_rate_hz: setup.ve_rate_hz(),
-        duration_s,
+        duration_s: r.duration_s,
         run: report.summary(),
         log: log_path,
         exit_code: exit.code(),
         error: message.clone(),
         emcy_warnings: None,
-        ve,
-        device_file: None,
+        ve: r.ve,
+        device_file: r.device_file,
     };
-    Ok(RunResult {
+    RunResult {
         code: exit,
         line: report.summary().to_string(),
         summary,
         message,
-    })
+    }
 }
 
 /// The `--log` file, created (`None` without `--log`).

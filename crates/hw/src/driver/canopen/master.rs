@@ -60,7 +60,7 @@ use crate::wire::canopen::emcy::Severity;
 use crate::wire::canopen::*;
 use hapbrake_core::shape::{Knob, Planar4, Shape, Spatial};
 use hapbrake_core::vector::Vector;
-use hapbrake_core::{BrakeCommand, Device, DeviceError, DeviceInfo, Sensors, Vec2};
+use hapbrake_core::{BrakeCommand, Device, DeviceError, DeviceInfo, Sensors};
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
@@ -1113,41 +1113,6 @@ impl<B: CanBus, const N: usize> CanopenDevice<B, N> {
     }
 }
 
-impl<B: CanBus> Device for CanopenDevice<B, 2> {
-    type Error = CanopenDeviceError;
-
-    fn configure(&mut self) -> Result<DeviceInfo, CanopenDeviceError> {
-        self.configure_nodes()?;
-        let info = self.nodes_info();
-        self.info = Some(info);
-        Ok(info)
-    }
-
-    fn activate(&mut self) -> Result<(), CanopenDeviceError> {
-        self.activate_nodes()
-    }
-
-    fn read(&mut self) -> Result<Sensors, CanopenDeviceError> {
-        let f = self.read_nodes()?;
-        let [a, b] = f.nodes;
-        Ok(Sensors {
-            timestamp_us: f.timestamp_us,
-            q: Vec2::from([a.q, b.q]),
-            qdot: Vec2::from([a.qdot, b.qdot]),
-            hand_torque: None,
-            hand_force: None,
-        })
-    }
-
-    fn write(&mut self, command: &BrakeCommand) -> Result<(), CanopenDeviceError> {
-        self.write_nodes(command.enable, [command.torque.x, command.torque.y])
-    }
-
-    fn deactivate(&mut self) -> Result<(), CanopenDeviceError> {
-        self.deactivate_nodes()
-    }
-}
-
 /// `Device<$shape>` for the master of `$n` drives (one per brake of the shape, drive `i`
 /// brake `i`), on the `*_nodes` lifecycle.
 macro_rules! shaped_device {
@@ -1194,6 +1159,7 @@ macro_rules! shaped_device {
 }
 
 shaped_device!(1, Knob);
+shaped_device!(2, hapbrake_core::Planar);
 shaped_device!(3, Spatial);
 shaped_device!(4, Planar4);
 
