@@ -490,8 +490,9 @@ fn device_run_misuse_is_one_line_and_exit_2() {
 }
 
 /// The loop on a described device's simulated plant is `hapbrake evaluate --device`'s
-/// closed loop of the same member, tick for tick: for every shipped description and the
-/// basic, indirect and bounded controllers (100 Hz), `run --device --lockstep`'s lowest
+/// closed loop of the same member, tick for tick: for every shipped description (PTER and
+/// the spatial arm with basic, indirect and bounded; the knob and the slider, whose
+/// minimum is 0 for every controller, with bounded; 100 Hz), `run --device --lockstep`'s lowest
 /// normal energy is bit for bit the device simulator's (`DeviceSim::run`, which never
 /// goes through hapbrake-rt) — the spatial arm's and PTER's basic interfaces are not
 /// passive, so the numbers compared are not zeros.
@@ -505,11 +506,17 @@ fn the_loop_on_a_simulated_device_is_the_device_simulators_closed_loop() {
         let desc = hapbrake_config::load_device(std::path::Path::new(&path)).unwrap();
         let class = DeviceClass::of(&desc).unwrap()[0];
         let member = draw(class, &desc, 0, 0, false);
-        for kind in [
-            ControllerKind::Basic,
-            ControllerKind::Indirect,
-            ControllerKind::Bounded,
-        ] {
+        // the 1-DOF classes' minimum is 0 for every controller: bounded alone there
+        let kinds: &[ControllerKind] = if file == "knob.toml" || file == "linear.toml" {
+            &[ControllerKind::Bounded]
+        } else {
+            &[
+                ControllerKind::Basic,
+                ControllerKind::Indirect,
+                ControllerKind::Bounded,
+            ]
+        };
+        for &kind in kinds {
             let v = run_member(&member, kind, 100.0, 3.0);
             assert!(v.error.is_none(), "{file} {kind:?}: {:?}", v.error);
             let dir = temp_dir("run-device-parity");
